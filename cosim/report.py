@@ -1,0 +1,303 @@
+"""Tables and figures of the paper's comparison (Tables 1-2, Figs. 2-8) from metrics and recordings.
+
+* :func:`tables_markdown` lays out Tables 1 and 2 (region reachability, energy, chattering)
+  with the paper's figures beside ours, plus ratios to the proposed controller (the only
+  comparable quantity: our vehicle is the RexROV, not the paper's [42]) and a table of the
+  secondary metrics (transient split, windowed chattering, worst ratio, max |u|, observer error).
+* :func:`write_figures` draws, with matplotlib's Agg backend, the path in the horizontal plane
+  against the desired path (Fig. 2), per case the tracking error of each axis with the bound
+  ±b(t) and the thruster forces (Figs. 3-8 (a), (b)), and the velocity estimate against the
+  truth.
+
+Input shapes: ``metrics_doc`` is the content of ``metrics.json`` (see :mod:`cosim.reproduce`);
+``case_dirs`` maps (noise case, controller) to the run directory holding its CSV files.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from cosim import metrics as _metrics
+
+NOISE_CASES = ("without_noise", "with_noise")
+CONTROLLERS = ("proposed", "backstepping", "conventional")
+CONTROLLER_LABELS = {
+    "proposed": "Proposed",
+    "backstepping": "Backstepping",
+    "conventional": "Conventional region",
+}
+NOISE_LABELS = {"without_noise": "without measurement noise", "with_noise": "with measurement noise"}
+TABLE_NUMBER = {"without_noise": 1, "with_noise": 2}
+# The paper's figure numbers: Fig. 3-5 without noise, Fig. 6-8 with noise, in controller order.
+FIGURE_NUMBER = {("without_noise", "proposed"): 3, ("without_noise", "backstepping"): 4,
+                 ("without_noise", "conventional"): 5, ("with_noise", "proposed"): 6,
+                 ("with_noise", "backstepping"): 7, ("with_noise", "conventional"): 8}
+
+# Paper Tables 1 and 2: region reachability, energy ("N^2", an integral so N^2 s), chattering (N).
+PAPER_TABLES = {
+    "without_noise": {
+        "proposed": {"reachable": True, "energy": 1.42e8, "chattering": 5.02e3},
+        "backstepping": {"reachable": True, "energy": 1.85e8, "chattering": 3.00e4},
+        "conventional": {"reachable": False, "energy": 1.60e8, "chattering": 1.28e4},
+    },
+    "with_noise": {
+        "proposed": {"reachable": True, "energy": 1.56e8, "chattering": 6.30e3},
+        "backstepping": {"reachable": True, "energy": 2.15e8, "chattering": 5.76e4},
+        "conventional": {"reachable": False, "energy": 1.69e8, "chattering": 1.35e4},
+    },
+}
+
+AXIS_LABELS = ("x [m]", "y [m]", "z [m]", "phi [rad]", "theta [rad]", "psi [rad]")
+
+
+# ----------------------------------------------------------------------------- tables
+
+def _sci(value) -> str:
+    """A number as text: 3 significant digits, '1.42e8' style outside [1e-3, 1e3); '-' when missing."""
+    if value is None:
+        return "-"
+    if value == 0:
+        return "0"
+    exponent = int(np.floor(np.log10(abs(value))))
+    if -3 <= exponent < 3 and "e" not in f"{value:.3g}":
+        return f"{value:.3g}"
+    mantissa = value / 10.0 ** exponent
+    if round(abs(mantissa), 2) >= 10:  # 9.996e7 rounds to 10.00e7: carry into the exponent
+        mantissa, exponent = mantissa / 10, exponent + 1
+    return f"{mantissa:.2f}e{exponent}"
+
+
+def _yes(value) -> str:
+    return "-" if value is None else ("YES" if value else "NO")
+
+
+def _ratio(value, ref) -> str:
+    if value is None or ref in (None, 0):
+        return "-"
+    return f"{value / ref:.2f}"
+
+
+def tables_markdown(metrics_doc: Mapping) -> str:
+    """Markdown of Tables 1 and 2 (ours beside the paper's) and of the secondary metrics."""
+    settings = metrics_doc.get("settings", {})
+    cases = metrics_doc.get("cases", {})
+    lines = [f"Settings: Tf = {settings.get('tf')} s, communication step h = {settings.get('step')} s, "
+             f"seed_current = {settings.get('seed_current')}, seed_noise = {settings.get('seed_noise')}, "
+             f"vehicle = {settings.get('vehicle')}.", "",
+             "Energy = sum over the 8 thrusters of int u^2 dt (trapezoid, N^2 s; the paper prints N^2). "
+             "Chattering = total variation sum_j sum_k |u_j(t_k+1) - u_j(t_k)| (N), our reading of the paper's "
+             "\"integral of the variance\". Reachability: |e_i(t_k)| < 1.7 exp(-0.1 t_k) + 0.3 at every step and "
+             "axis, on the true error (true) and on the measured error (meas). \"/prop.\" = ratio to the proposed "
+             "controller in the same table; only ratios are comparable with the paper (different vehicle).", ""]
+    for noise in NOISE_CASES:
+        if noise not in cases:
+            continue
+        rows = cases[noise]
+        ref = rows.get("proposed", {}) if isinstance(rows.get("proposed"), dict) else {}
+        paper_ref = PAPER_TABLES[noise]["proposed"]
+        lines += [f"### Table {TABLE_NUMBER[noise]}: comparison {NOISE_LABELS[noise]}", "",
+                  "| Strategy | Reachability ours (true / meas) | paper | Energy ours (N^2 s) | paper (N^2) "
+                  "| /prop. ours | /prop. paper | Chattering ours (N) | paper (N) | /prop. ours | /prop. paper |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for ctrl in CONTROLLERS:
+            if ctrl not in rows:
+                continue
+            m = rows[ctrl]
+            paper = PAPER_TABLES[noise][ctrl]
+            if not isinstance(m, dict) or "error" in m:
+                reason = m.get("error", "failed") if isinstance(m, dict) else str(m)
+                lines.append(f"| {CONTROLLER_LABELS[ctrl]} | FAILED: {reason.splitlines()[0][:120]} | "
+                             f"{_yes(paper['reachable'])} | - | {_sci(paper['energy'])} | - | "
+                             f"{_ratio(paper['energy'], paper_ref['energy'])} | - | {_sci(paper['chattering'])} | - | "
+                             f"{_ratio(paper['chattering'], paper_ref['chattering'])} |")
+                continue
+            lines.append(
+                f"| {CONTROLLER_LABELS[ctrl]} | {_yes(m.get('region_reachable_true'))} / "
+                f"{_yes(m.get('region_reachable_measured'))} | {_yes(paper['reachable'])} | "
+                f"{_sci(m.get('energy_N2s'))} | {_sci(paper['energy'])} | "
+                f"{_ratio(m.get('energy_N2s'), ref.get('energy_N2s'))} | {_ratio(paper['energy'], paper_ref['energy'])} | "
+                f"{_sci(m.get('chattering_tv_N'))} | {_sci(paper['chattering'])} | "
+                f"{_ratio(m.get('chattering_tv_N'), ref.get('chattering_tv_N'))} | "
+                f"{_ratio(paper['chattering'], paper_ref['chattering'])} |")
+        lines.append("")
+    lines += ["### Secondary metrics", "",
+              "| Case | Strategy | worst \\|e\\|/b true (t, axis) | worst \\|e\\|/b meas | Energy [1 s, Tf] (N^2 s) "
+              "| TV [1 s, Tf] (N) | C_var 1 s (N^2 s) | C_std 1 s (N s) | C_std 0.1 s (N s) | max \\|u\\| (N) "
+              "| rms eta_dot - estimate, t >= 40 s |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for noise in NOISE_CASES:
+        for ctrl in CONTROLLERS:
+            m = cases.get(noise, {}).get(ctrl)
+            if not isinstance(m, dict) or "error" in m:
+                continue
+            worst = m.get("worst_ratio_true")
+            where = (f" (t = {m.get('worst_ratio_time'):.3f} s, {m.get('worst_ratio_axis')})"
+                     if worst is not None and m.get("worst_ratio_time") is not None else "")
+            lines.append(
+                f"| {noise.replace('_', ' ')} | {CONTROLLER_LABELS[ctrl]} | {_sci(worst)}{where} | "
+                f"{_sci(m.get('worst_ratio_measured'))} | {_sci(m.get('energy_after_1s_N2s'))} | "
+                f"{_sci(m.get('chattering_tv_after_1s_N'))} | {_sci(m.get('chattering_var_w1s_N2s'))} | "
+                f"{_sci(m.get('chattering_std_w1s_Ns'))} | {_sci(m.get('chattering_std_w0p1s_Ns'))} | "
+                f"{_sci(m.get('max_abs_u_N'))} | {_sci(m.get('velocity_rmse_after_40s'))} |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def write_tables(metrics_doc: Mapping, out_dir) -> Path:
+    """Write ``tables.md`` (Tables 1 and 2 and the secondary metrics) in out_dir; returns its path."""
+    out = Path(out_dir) / "tables.md"
+    out.write_text("# The paper's comparison, reproduced\n\n" + tables_markdown(metrics_doc))
+    return out
+
+
+# ----------------------------------------------------------------------------- figures
+
+def _envelope(t, y, max_points: int = 4000):
+    """Min/max decimation for plotting: keeps the visible envelope (chattering) of long records."""
+    t = np.asarray(t)
+    y = np.asarray(y)
+    n = t.size
+    if n <= max_points:
+        return t, y
+    buckets = max_points // 2
+    edges = np.linspace(0, n, buckets + 1).astype(int)
+    tt, yy = [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        seg = y[a:b]
+        i_min, i_max = int(np.argmin(seg)), int(np.argmax(seg))
+        for i in sorted((i_min, i_max)):
+            tt.append(t[a + i])
+            yy.append(seg[i])
+    return np.asarray(tt), np.asarray(yy)
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _case_title(noise, ctrl):
+    return f"{CONTROLLER_LABELS[ctrl]} {NOISE_LABELS[noise]}"
+
+
+def plot_path(recordings: Mapping[str, _metrics.Recording], title: str, out_path) -> Path:
+    """The path in the horizontal plane (x north, y east) of each controller against the desired path."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 5.6))
+    desired_drawn = False
+    for ctrl, rec in recordings.items():
+        _, eta = rec.get("plant.eta")
+        if not desired_drawn:
+            _, eta_d = rec.get("trajectory.x_d")
+            ax.plot(eta_d[:, 1], eta_d[:, 0], "k--", lw=1.2, label="desired")
+            desired_drawn = True
+        step = max(1, eta.shape[0] // 20000)
+        ax.plot(eta[::step, 1], eta[::step, 0], lw=1.0, label=CONTROLLER_LABELS.get(ctrl, ctrl))
+    ax.set_xlabel("y (east) [m]")
+    ax.set_ylabel("x (north) [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(out_path, dpi=110)
+    plt.close(fig)
+    return Path(out_path)
+
+
+def plot_case(rec: _metrics.Recording, title: str, out_path) -> Path:
+    """(a) the tracking error of each axis with the prescribed bound ±b(t); (b) the thruster forces."""
+    plt = _pyplot()
+    t, eta = rec.get("plant.eta")
+    _, eta_d = rec.get("trajectory.x_d")
+    measured = rec.get("plant.eta_meas", required=False)
+    _, u = rec.get("controller.u")
+    err = eta - eta_d
+    bound = _metrics.prescribed_bound(t)
+    fig = plt.figure(figsize=(11, 8.5))
+    grid = fig.add_gridspec(3, 3, height_ratios=[1, 1, 1.3])
+    for i in range(6):
+        ax = fig.add_subplot(grid[i // 3, i % 3])
+        if measured is not None and not np.allclose(measured[1], eta):
+            ax.plot(*_envelope(t, measured[1][:, i] - eta_d[:, i]), color="0.7", lw=0.6, label="measured")
+        ax.plot(*_envelope(t, err[:, i]), color="C0", lw=0.8, label="true")
+        ax.plot(t, bound, "r--", lw=0.8, label="±b(t)")
+        ax.plot(t, -bound, "r--", lw=0.8)
+        ax.set_ylabel(f"e {AXIS_LABELS[i]}")
+        ax.grid(True, alpha=0.3)
+        if i == 0:
+            ax.legend(fontsize=7, loc="upper right")
+        if i >= 3:
+            ax.set_xlabel("t [s]")
+    ax = fig.add_subplot(grid[2, :])
+    for j in range(u.shape[1]):
+        ax.plot(*_envelope(t, u[:, j]), lw=0.6, label=f"u{j + 1}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("thruster force [N]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(ncol=8, fontsize=7, loc="upper right")
+    fig.suptitle(title + ": (a) tracking errors with the prescribed bound, (b) thruster forces", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out_path, dpi=100)
+    plt.close(fig)
+    return Path(out_path)
+
+
+def plot_velocity(rec: _metrics.Recording, title: str, out_path) -> Path | None:
+    """The observer's eta_dot estimate against the plant's true eta_dot, per axis (None if not recorded)."""
+    truth = rec.get("plant.eta_dot", required=False)
+    estimate = rec.get("observer.eta_dot_hat", required=False)
+    if truth is None or estimate is None:
+        return None
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 3, figsize=(11, 5.5), sharex=True)
+    units = ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
+    names = ("x", "y", "z", "phi", "theta", "psi")
+    for i, ax in enumerate(axes.flat):
+        ax.plot(*_envelope(estimate[0], estimate[1][:, i]), color="C1", lw=0.7, label="estimate")
+        ax.plot(*_envelope(truth[0], truth[1][:, i]), color="k", lw=0.8, ls="--", label="true")
+        ax.set_ylabel(f"d{names[i]}/dt [{units[i]}]")
+        ax.grid(True, alpha=0.3)
+        if i == 0:
+            ax.legend(fontsize=7)
+        if i >= 3:
+            ax.set_xlabel("t [s]")
+    fig.suptitle(title + ": velocity estimate against the truth", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out_path, dpi=100)
+    plt.close(fig)
+    return Path(out_path)
+
+
+def write_figures(case_dirs: Mapping[tuple[str, str], Path], out_dir) -> list[Path]:
+    """Figures 2-8 (and the velocity estimates) as PNG in out_dir from each case's run directory.
+
+    Names: ``fig2_path_<noise>.png``; ``fig<N>_<noise>_<controller>.png`` with N the paper's
+    figure number (3-5 without noise, 6-8 with); ``velocity_<noise>_<controller>.png``.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    recordings: dict[tuple[str, str], _metrics.Recording] = {}
+    for key, run_dir in case_dirs.items():
+        try:
+            recordings[key] = _metrics.Recording.from_path(run_dir)
+        except _metrics.MetricsError:
+            continue  # a failed case has no complete recording: its figures are skipped
+    for noise in NOISE_CASES:
+        by_ctrl = {ctrl: recordings[(noise, ctrl)] for ctrl in CONTROLLERS if (noise, ctrl) in recordings}
+        if by_ctrl:
+            written.append(plot_path(by_ctrl, f"Path in the horizontal plane, {NOISE_LABELS[noise]}",
+                                     out_dir / f"fig2_path_{noise}.png"))
+        for ctrl, rec in by_ctrl.items():
+            number = FIGURE_NUMBER[(noise, ctrl)]
+            written.append(plot_case(rec, f"Fig. {number}: {_case_title(noise, ctrl)}",
+                                     out_dir / f"fig{number}_{noise}_{ctrl}.png"))
+            vel = plot_velocity(rec, _case_title(noise, ctrl), out_dir / f"velocity_{noise}_{ctrl}.png")
+            if vel is not None:
+                written.append(vel)
+    return written
