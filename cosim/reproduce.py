@@ -1,0 +1,374 @@
+"""``uvcosim reproduce``: the paper's comparison end to end (Tables 1 and 2, Figs. 2-8).
+
+Six co-simulations of the RexROV plant FMU with the Python observers, controllers and reference
+path, through the master, on the paper's scenario (Tf = 200 s, communication step 1 ms, ocean
+current on, fixed seeds): the proposed, backstepping and conventional controllers, without and
+with sensor noise. Each case is the ordinary system file ``cosim/systems/<controller>.toml`` run
+by ``uvcosim run`` in its own process (``--set plant.noise_enabled=true`` for the noisy case),
+so a crash of one case loses only that case, and independent cases run in parallel on the
+available cores.
+
+Writes into ``--out DIR`` (default ``results``):
+
+    DIR/<noise>/<controller>/   each case's recorded CSV files, metadata and run.log
+    DIR/metrics.json            {"settings": {...}, "cases": {noise: {controller: {...}}}}
+    DIR/tables.md               Tables 1 and 2 beside the paper's, and the secondary metrics
+    DIR/*.png                   Figs. 2-8 and the velocity estimates
+
+A failed case is recorded as ``{"error": ..., "returncode": ...}`` in metrics.json and the
+command exits 1 after writing everything else. Exit 2 for a usage error.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+SYSTEMS_DIR = Path(__file__).resolve().parent / "systems"
+NOISE_CASES = ("without_noise", "with_noise")
+CONTROLLERS = ("proposed", "backstepping", "conventional")
+
+# The paper's scenario (Sec. 4; spec D14-D17).
+DEFAULT_TF = 200.0
+DEFAULT_STEP = 1e-3
+DEFAULT_SEED_CURRENT = 1
+DEFAULT_SEED_NOISE = 2
+DEFAULT_OUT = "results"
+
+RUN_OUTPUT_OPTION = "--output"  # uvcosim run's option naming the output directory
+POLL_SECONDS = 0.5
+
+
+@dataclass
+class Case:
+    """One co-simulation: a noise setting and a controller, with its output directory."""
+
+    noise: str
+    controller: str
+    out_dir: Path
+    process: subprocess.Popen | None = None
+    log_file: object = None
+    started: float = 0.0
+    wall_time: float = 0.0
+    returncode: int | None = None
+    result: dict = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return f"{self.noise}/{self.controller}"
+
+    @property
+    def system_file(self) -> Path:
+        return SYSTEMS_DIR / f"{self.controller}.toml"
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number of seconds")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer seed") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: a seed is a non-negative integer")
+    return value
+
+
+def parse_cases(text: str) -> list[tuple[str, str]]:
+    """``all``, or a comma-separated list of ``proposed`` (both noise cases), ``with_noise``
+    (all controllers) or ``with_noise/proposed`` (one case). Returns (noise, controller) pairs
+    in table order; ValueError naming the unknown item."""
+    chosen: set[tuple[str, str]] = set()
+    for item in (s.strip() for s in text.split(",")):
+        if not item:
+            continue
+        if item == "all":
+            chosen.update((n, c) for n in NOISE_CASES for c in CONTROLLERS)
+        elif item in CONTROLLERS:
+            chosen.update((n, item) for n in NOISE_CASES)
+        elif item in NOISE_CASES:
+            chosen.update((item, c) for c in CONTROLLERS)
+        elif "/" in item and item.split("/", 1)[0] in NOISE_CASES and item.split("/", 1)[1] in CONTROLLERS:
+            chosen.add(tuple(item.split("/", 1)))
+        else:
+            raise ValueError(f"--cases: unknown case {item!r} (use all, {', '.join(CONTROLLERS)}, "
+                             f"{', '.join(NOISE_CASES)} or NOISE/CONTROLLER such as with_noise/proposed)")
+    if not chosen:
+        raise ValueError(f"--cases {text!r}: no case selected")
+    return [(n, c) for n in NOISE_CASES for c in CONTROLLERS if (n, c) in chosen]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="uvcosim reproduce",
+        description="Run the paper's six co-simulations (proposed, backstepping, conventional; without and with "
+                    "sensor noise) and write metrics.json, tables.md and the figures.")
+    p.add_argument("--tf", type=_positive_float, default=DEFAULT_TF, help="final time Tf [s] (default 200)")
+    p.add_argument("--step", type=_positive_float, default=DEFAULT_STEP,
+                   help="communication step h [s] (default 0.001)")
+    p.add_argument("--seed-current", type=_seed, default=DEFAULT_SEED_CURRENT,
+                   help="seed of the ocean-current streams (default 1)")
+    p.add_argument("--seed-noise", type=_seed, default=DEFAULT_SEED_NOISE,
+                   help="seed of the sensor-noise stream (default 2)")
+    p.add_argument("--cases", default="all",
+                   help="all (default), or a comma list of controllers (proposed, backstepping, conventional), "
+                        "noise cases (without_noise, with_noise) or NOISE/CONTROLLER")
+    p.add_argument("--out", default=DEFAULT_OUT, help="output directory (default results)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="cases run at the same time (default: the number of cores)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    return p
+
+
+def run_command(case: Case, tf: float, step: float, seed_current: int, seed_noise: int) -> list[str]:
+    """The ``uvcosim run`` command line of one case."""
+    noise = "true" if case.noise == "with_noise" else "false"
+    return [sys.executable, "-m", "cosim.cli", "run", str(case.system_file), RUN_OUTPUT_OPTION, str(case.out_dir),
+            "--stop-time", repr(tf), "--step", repr(step),
+            "--set", f"plant.noise_enabled={noise}",
+            "--set", f"plant.seed_current={seed_current}",
+            "--set", f"plant.seed_noise={seed_noise}"]
+
+
+def _clean(case_dir: Path) -> None:
+    """Remove what an earlier run of this case left, so that stale files are never measured."""
+    case_dir.mkdir(parents=True, exist_ok=True)
+    for pattern in ("*.csv", "*.meta.json", "run.log", "timing.json"):
+        for f in case_dir.glob(pattern):
+            f.unlink()
+
+
+def _last_time(csv_path: Path) -> float | None:
+    """The time of the last complete row of a CSV being written (progress display only)."""
+    try:
+        with open(csv_path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            size = f.tell()
+            f.seek(max(0, size - 4096))
+            tail = f.read().decode("ascii", "replace")
+    except OSError:
+        return None
+    lines = tail.splitlines()
+    for line in reversed(lines[:-1] if not tail.endswith("\n") else lines):
+        try:
+            return float(line.split(",", 1)[0])
+        except ValueError:
+            continue
+    return None
+
+
+def _log_tail(path: Path, lines: int = 8) -> str:
+    try:
+        text = path.read_text(errors="replace").strip().splitlines()
+    except OSError:
+        return ""
+    return "\n".join(text[-lines:])
+
+
+def _vehicle_name() -> str:
+    try:
+        from fmu_plant.build import load_vehicle
+        return str(load_vehicle().get("name", "RexROV"))
+    except Exception:  # the name is informative only; never fail a run for it
+        return "RexROV"
+
+
+class Progress:
+    """One status line on a TTY (rewritten in place); one line per event otherwise."""
+
+    def __init__(self, cases: list[Case], tf: float, stream=None):
+        self.cases = cases
+        self.tf = tf
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self.t0 = time.monotonic()
+
+    def event(self, text: str) -> None:
+        if self.tty:
+            self.stream.write("\r\033[K")
+        self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def update(self) -> None:
+        if not self.tty:
+            return
+        parts = []
+        for case in self.cases:
+            if case.process is not None and case.returncode is None:
+                t = _last_time(case.out_dir / "fast.csv")
+                pct = 0.0 if t is None else min(100.0, 100.0 * t / self.tf)
+                parts.append(f"{case.name} {pct:4.0f}%")
+        done = sum(c.returncode is not None for c in self.cases)
+        elapsed = time.monotonic() - self.t0
+        line = f"[{done}/{len(self.cases)} done, {elapsed:6.0f} s] " + " | ".join(parts)
+        self.stream.write("\r\033[K" + line[:max(20, _columns() - 1)])
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\r\033[K")
+            self.stream.flush()
+
+
+def _columns() -> int:
+    try:
+        return os.get_terminal_size().columns
+    except OSError:
+        return 120
+
+
+def run_cases(cases: list[Case], tf: float, step: float, seed_current: int, seed_noise: int, jobs: int,
+              progress: Progress) -> None:
+    """Run the cases as ``uvcosim run`` processes, at most ``jobs`` at a time; sets returncode."""
+    pending = list(cases)
+    running: list[Case] = []
+    env = dict(os.environ)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    # one thread per process: the cases already use every core, BLAS threads would only contend
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(var, "1")
+    try:
+        while pending or running:
+            while pending and len(running) < jobs:
+                case = pending.pop(0)
+                _clean(case.out_dir)
+                case.log_file = open(case.out_dir / "run.log", "w")
+                cmd = run_command(case, tf, step, seed_current, seed_noise)
+                case.log_file.write("$ " + " ".join(cmd) + "\n")
+                case.log_file.flush()
+                case.started = time.monotonic()
+                case.process = subprocess.Popen(cmd, stdout=case.log_file, stderr=subprocess.STDOUT,
+                                                stdin=subprocess.DEVNULL, env=env)
+                running.append(case)
+                progress.event(f"started  {case.name}")
+            time.sleep(POLL_SECONDS)
+            for case in list(running):
+                rc = case.process.poll()
+                if rc is None:
+                    continue
+                case.returncode = rc
+                case.wall_time = time.monotonic() - case.started
+                case.log_file.close()
+                running.remove(case)
+                status = "ok" if rc == 0 else f"FAILED (exit {rc}, see {case.out_dir / 'run.log'})"
+                progress.event(f"finished {case.name} in {case.wall_time:.0f} s: {status}")
+            progress.update()
+    finally:
+        for case in running:  # interrupted: stop only the processes this command started
+            if case.process is not None and case.process.poll() is None:
+                case.process.terminate()
+                try:
+                    case.process.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    case.process.kill()
+            if case.log_file is not None and not case.log_file.closed:
+                case.log_file.close()
+        progress.close()
+
+
+def case_result(case: Case) -> dict:
+    """The metrics of a finished case, or its failure."""
+    from cosim.metrics import MetricsError, case_metrics
+
+    if case.returncode != 0:
+        return {"error": _log_tail(case.out_dir / "run.log") or f"uvcosim run exited with {case.returncode}",
+                "returncode": case.returncode, "wall_time_s": round(case.wall_time, 1)}
+    try:
+        result = case_metrics(case.out_dir)
+    except (MetricsError, OSError, ValueError) as exc:
+        return {"error": f"metrics: {exc}", "returncode": case.returncode, "wall_time_s": round(case.wall_time, 1)}
+    result["wall_time_s"] = round(case.wall_time, 1)
+    result["system_file"] = f"cosim/systems/{case.controller}.toml"
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        selected = parse_cases(args.cases)
+    except ValueError as exc:
+        parser.error(str(exc))
+    if args.step >= args.tf:
+        parser.error(f"--step {args.step!r} s must be smaller than --tf {args.tf!r} s")
+    steps = args.tf / args.step
+    if abs(steps - round(steps)) > 1e-6 * steps:
+        parser.error(f"--tf {args.tf!r} s is not a whole number of --step {args.step!r} s ({steps:.6g} steps)")
+    jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
+    if jobs < 1:
+        parser.error(f"--jobs {jobs}: expected at least 1")
+
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"uvcosim reproduce: cannot create the output directory {out}: {exc.strerror}", file=sys.stderr)
+        return 1
+
+    # build the FMU once here, so that parallel cases do not race to build it
+    try:
+        from fmu_plant.build import ensure_fmu
+        fmu_path = ensure_fmu(fmi_version=2)
+    except Exception as exc:  # a missing compiler, a failed build: say so and stop
+        print(f"uvcosim reproduce: cannot build the plant FMU: {exc}", file=sys.stderr)
+        return 1
+
+    cases = [Case(n, c, out / n / c) for n, c in selected]
+    progress = Progress(cases, args.tf)
+    progress.event(f"uvcosim reproduce: {len(cases)} case(s), Tf = {args.tf:g} s, h = {args.step:g} s, "
+                   f"{min(jobs, len(cases))} at a time; plant FMU {fmu_path}")
+    t0 = time.monotonic()
+    try:
+        run_cases(cases, args.tf, args.step, args.seed_current, args.seed_noise, jobs, progress)
+    except KeyboardInterrupt:
+        print("uvcosim reproduce: interrupted; the running cases were stopped", file=sys.stderr)
+        return 1
+
+    doc = {"settings": {"tf": args.tf, "step": args.step, "seed_current": args.seed_current,
+                        "seed_noise": args.seed_noise, "vehicle": _vehicle_name(), "current_enabled": True,
+                        "wall_time_s": round(time.monotonic() - t0, 1)},
+           "cases": {}}
+    failed = []
+    for case in cases:
+        result = case_result(case)
+        doc["cases"].setdefault(case.noise, {})[case.controller] = result
+        if "error" in result:
+            failed.append(case.name)
+    doc["failed"] = failed
+    metrics_path = out / "metrics.json"
+    metrics_path.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+
+    from cosim import report
+    tables_path = report.write_tables(doc, out)
+    figures = []
+    if not args.no_figures:
+        figures = report.write_figures({(c.noise, c.controller): c.out_dir for c in cases if c.name not in failed},
+                                       out)
+    print(f"metrics:  {metrics_path}")
+    print(f"tables:   {tables_path}")
+    if figures:
+        print(f"figures:  {len(figures)} PNG in {out}")
+    print(f"runs:     {out}/<noise>/<controller>/ (CSV, metadata, run.log)")
+    if failed:
+        print(f"uvcosim reproduce: {len(failed)} case(s) failed: {', '.join(failed)} (see their run.log)",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
