@@ -1,0 +1,569 @@
+"""Build the RexROV plant FMU (FMI 2.0 ``RexROV.fmu``, FMI 3.0 ``RexROV_fmi3.fmu``) from C.
+
+This module is the one place where the FMU's variables are declared. From the variable table
+(:func:`variable_table`) and the vehicle file ``fmu_plant/rexrov.json`` it generates
+
+* ``modelDescription.xml`` (names, value references, units, descriptions, start values,
+  ModelStructure), and
+* ``rexrov_vars.h``, the C header with the value references, the parameter layout and the
+  parameter defaults (the same numbers as the start values), which the C core includes.
+
+It then compiles ``src/model.c`` + ``src/fmi2.c`` (or ``src/fmi3.c``) with the system C compiler
+against the FMI headers that fmpy ships (``-Wall -Wextra -Werror``) and packs binary, sources
+(including the generated header, and ``buildDescription.xml`` for FMI 3.0) into the FMU, so
+that ``fmpy compile`` can rebuild it from the FMU alone.
+
+Value references (the contract; FMI 3.0 uses the same numbers, plus ``time`` = 0):
+
+=========================  =====================================================
+``u[1..8]``                1 .. 8        (Real inputs, N)
+``eta[1..6]``              101 .. 106    (outputs)
+``eta_meas[1..6]``         111 .. 116
+``nu[1..6]``               121 .. 126
+``eta_dot[1..6]``          131 .. 136
+``v_current[1..3]``        141 .. 143
+Real parameters            1000 + position in the parameter array (see the table)
+Integer parameters         2001 ``seed_current``, 2002 ``seed_noise``
+Boolean parameters         3001 ``current_enabled``, 3002 ``noise_enabled``,
+                           3003 ``thrust_saturation_enabled``, 3004 ``thruster_lag_enabled``
+=========================  =====================================================
+
+Command line: ``uvcosim build-fmu [--fmi-version {2,3}] [--output-dir DIR] [--force]``; the last
+line of output is the path of the FMU.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+SRC_DIR = PACKAGE_DIR / "src"
+VEHICLE_FILE = PACKAGE_DIR / "rexrov.json"
+
+MODEL_NAME = "RexROV"
+MODEL_IDENTIFIER = {2: "RexROV", 3: "RexROV_fmi3"}
+FMU_FILE_NAME = {2: "RexROV.fmu", 3: "RexROV_fmi3.fmu"}
+FMI_LAYER_SOURCE = {2: "fmi2.c", 3: "fmi3.c"}
+CORE_SOURCES = ("model.c", "fmu_common.c")
+CORE_HEADERS = ("model.h", "fmu_common.h")
+GENERATED_HEADER = "rexrov_vars.h"
+N_THRUSTERS = 8
+
+# Value-reference bases (see module docstring).
+VR_TIME, VR_U, VR_ETA, VR_ETA_MEAS, VR_NU, VR_ETA_DOT, VR_V_CURRENT = 0, 1, 101, 111, 121, 131, 141
+VR_REAL_PARAM, VR_INT_PARAM, VR_BOOL_PARAM = 1000, 2001, 3001
+
+CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
+          "-Wall", "-Wextra", "-Werror"]
+
+
+class BuildError(RuntimeError):
+    """The FMU could not be built (bad vehicle file, compiler missing or failing)."""
+
+
+@dataclass(frozen=True)
+class Var:
+    """One scalar FMI variable. ``kind``: 'Real' | 'Integer' | 'Boolean'."""
+
+    name: str
+    vr: int
+    kind: str
+    causality: str
+    variability: str
+    description: str
+    unit: str = ""
+    start: object = None
+    param_index: int = -1       # index in the C parameter array of its kind (parameters only)
+    group: str = ""             # C macro base name of the vector/matrix it belongs to
+
+
+# ----------------------------------------------------------------------------------------------
+# vehicle file
+# ----------------------------------------------------------------------------------------------
+def load_vehicle(path: Path = VEHICLE_FILE) -> dict:
+    """Read and check the vehicle file; errors name the key and the file."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise BuildError(f"cannot read the vehicle file {path}: {exc}") from exc
+
+    def need(key, shape):
+        if key not in data:
+            raise BuildError(f"{path}: key {key!r} is missing")
+        value = data[key]
+        flat = _flatten(value, shape, f"{path}: {key}")
+        return flat
+
+    for key, shape in [("m", ()), ("W", ()), ("B", ()), ("r_g", (3,)), ("r_b", (3,)),
+                       ("I_b", (3, 3)), ("M_A", (6, 6)), ("D_lin", (6,)), ("D_quad", (6,)),
+                       ("B_tcm", (6, N_THRUSTERS)), ("thrust_max_N", ()),
+                       ("thruster_time_constant_s", ())]:
+        need(key, shape)
+    scen = data.get("paper_scenario", {})
+    for key in ("eta0", "eta_dot0"):
+        _flatten(scen.get(key), (6,), f"{path}: paper_scenario.{key}")
+    cur = scen.get("current", {})
+    for key in ("mu_c", "w_c_mean", "w_c_var", "V_c0", "sample_time_s", "dir_increment_var"):
+        _flatten(cur.get(key), (), f"{path}: paper_scenario.current.{key}")
+    return data
+
+
+def _flatten(value, shape, where) -> list[float]:
+    """Row-major list of finite floats of the given shape, or a BuildError naming ``where``."""
+    if value is None:
+        raise BuildError(f"{where} is missing")
+    if not shape:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise BuildError(f"{where} = {value!r} is not a finite number")
+        return [float(value)]
+    if not isinstance(value, list) or len(value) != shape[0]:
+        raise BuildError(f"{where} = {value!r} does not have length {shape[0]}")
+    out = []
+    for i, item in enumerate(value):
+        out += _flatten(item, shape[1:], f"{where}[{i}]")
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# the variable table
+# ----------------------------------------------------------------------------------------------
+def _unit_6(i: int, lin: str, ang: str) -> str:
+    return lin if i < 3 else ang
+
+
+def _unit_M(i: int, j: int) -> str:
+    if i < 3 and j < 3:
+        return "kg"
+    if i >= 3 and j >= 3:
+        return "kg.m2"
+    return "kg.m"
+
+
+def variable_table(vehicle: dict | None = None) -> list[Var]:
+    """Every scalar variable of the FMU, in ModelVariables order (FMI 2.0: no ``time``)."""
+    v = load_vehicle() if vehicle is None else vehicle
+    scen = v["paper_scenario"]
+    cur = scen["current"]
+    out: list[Var] = []
+    axes6 = ["surge/x", "sway/y", "heave/z", "roll/phi", "pitch/theta", "yaw/psi"]
+
+    for i in range(N_THRUSTERS):
+        out.append(Var(f"u[{i + 1}]", VR_U + i, "Real", "input", "continuous",
+                       f"commanded force of thruster {i + 1}", "N", 0.0, group="U"))
+    for base, vr0, desc, lin, ang in [
+        ("eta", VR_ETA, "true pose (NED position, ZYX Euler angles)", "m", "rad"),
+        ("eta_meas", VR_ETA_MEAS, "measured pose eta + sensor noise (Sec. 4.2)", "m", "rad"),
+        ("nu", VR_NU, "body-frame velocity [u v w p q r]", "m/s", "rad/s"),
+        ("eta_dot", VR_ETA_DOT, "earth-frame pose rate J(eta) nu", "m/s", "rad/s"),
+    ]:
+        for i in range(6):
+            out.append(Var(f"{base}[{i + 1}]", vr0 + i, "Real", "output", "continuous",
+                           f"{desc}, {axes6[i]}", _unit_6(i, lin, ang), group=base.upper()))
+    for i, axis in enumerate("NED"):
+        out.append(Var(f"v_current[{i + 1}]", VR_V_CURRENT + i, "Real", "output", "continuous",
+                       f"ocean current velocity in NED, {axis} component (eq. 52)", "m/s",
+                       group="V_CURRENT"))
+
+    params: list[tuple] = []  # (name, unit, start, description, group)
+
+    def scalar(name, value, unit, desc):
+        params.append((name, unit, float(value), desc, name))
+
+    def vector(name, values, units, desc):
+        for i, x in enumerate(values):
+            params.append((f"{name}[{i + 1}]", units[i], float(x), f"{desc}, element {i + 1}", name))
+
+    def matrix(name, flat, rows, cols, unitf, desc):
+        for i in range(rows):
+            for j in range(cols):
+                params.append((f"{name}[{i + 1},{j + 1}]", unitf(i, j), float(flat[i * cols + j]),
+                               f"{desc}, row {i + 1} column {j + 1}", name))
+
+    scalar("m", v["m"], "kg", "dry mass of the vehicle")
+    scalar("W", v["W"], "N", "weight W = m g")
+    scalar("buoyancy", v["B"], "N", "buoyancy B = rho g volume (named buoyancy: B is the thruster matrix's letter)")
+    vector("r_g", v["r_g"], ["m"] * 3, "centre of gravity in the body frame (FRD, from CO)")
+    vector("r_b", v["r_b"], ["m"] * 3, "centre of buoyancy in the body frame (FRD, from CO)")
+    matrix("I_b", _flatten(v["I_b"], (3, 3), "I_b"), 3, 3, lambda i, j: "kg.m2",
+           "rigid-body inertia about CG, body frame")
+    matrix("M_A", _flatten(v["M_A"], (6, 6), "M_A"), 6, 6, _unit_M, "added mass matrix, body frame")
+    vector("D_lin", v["D_lin"], ["N.s/m"] * 3 + ["N.m.s/rad"] * 3, "linear damping coefficient (positive)")
+    vector("D_quad", v["D_quad"], ["N.s2/m2"] * 3 + ["N.m.s2/rad2"] * 3, "quadratic damping coefficient (positive)")
+    matrix("B_tcm", _flatten(v["B_tcm"], (6, N_THRUSTERS), "B_tcm"), 6, N_THRUSTERS,
+           lambda i, j: "1" if i < 3 else "m", "thruster configuration matrix tau = B_tcm u")
+    vector("eta0", scen["eta0"], ["m"] * 3 + ["rad"] * 3, "initial pose eta(t0)")
+    vector("eta_dot0", scen["eta_dot0"], ["m/s"] * 3 + ["rad/s"] * 3,
+           "initial earth-frame rate; nu(t0) = J(eta0)^-1 eta_dot0")
+    scalar("mu_c", cur["mu_c"], "1/s", "current magnitude: Gauss-Markov rate mu_c (eq. 52)")
+    scalar("w_c_mean", cur["w_c_mean"], "m/s2", "current magnitude: mean of the driving noise w_k")
+    scalar("w_c_std", math.sqrt(cur["w_c_var"]), "m/s2", "current magnitude: std of the driving noise w_k")
+    scalar("V_c0", cur["V_c0"], "m/s", "current magnitude at t0")
+    scalar("h_c", cur["sample_time_s"], "s", "current magnitude grid (zero-order hold)")
+    scalar("dir_std_deg", math.sqrt(cur["dir_increment_var"]), "deg",
+           "current direction: std of the horizontal and vertical angles at each knot")
+    scalar("h_dir", 1.0, "s", "current direction: spacing of the knots (linear interpolation)")
+    scalar("h_n", 0.01, "s", "sensor noise sample period (zero-order hold)")
+    scalar("tau_n", 0.5, "s", "sensor noise: time constant of each of the two low-pass sections")
+    scalar("noise_std", 1.0, "1", "sensor noise: std of the white samples before the filter (output std about 0.071 of it)")
+    scalar("thrust_max", v["thrust_max_N"], "N", "thruster saturation |u_i| <= thrust_max (if enabled)")
+    scalar("thruster_time_constant", v["thruster_time_constant_s"], "s", "first-order thruster lag (if enabled)")
+    scalar("solver_step", 0.001, "s", "internal fixed RK4 step (sub-steps every communication step)")
+
+    for k, (name, unit, start, desc, group) in enumerate(params):
+        out.append(Var(name, VR_REAL_PARAM + k, "Real", "parameter", "fixed", desc, unit, start, k, group))
+    for k, (name, start, desc) in enumerate([
+        ("seed_current", 1, "seed of the current's random streams (magnitude, two angles)"),
+        ("seed_noise", 2, "seed of the sensor noise stream"),
+    ]):
+        out.append(Var(name, VR_INT_PARAM + k, "Integer", "parameter", "fixed", desc, "", start, k, name))
+    for k, (name, start, desc) in enumerate([
+        ("current_enabled", True, "ocean current on (paper eq. 52)"),
+        ("noise_enabled", False, "position sensor noise on (paper Sec. 4.2)"),
+        ("thrust_saturation_enabled", False, "clip each thrust to +-thrust_max"),
+        ("thruster_lag_enabled", False, "first-order lag between commanded and delivered thrust"),
+    ]):
+        out.append(Var(name, VR_BOOL_PARAM + k, "Boolean", "parameter", "fixed", desc, "", start, k, name))
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# generated files
+# ----------------------------------------------------------------------------------------------
+def _fmt(x: float) -> str:
+    """Shortest text that reads back as the same double (identical in XML and C)."""
+    return repr(float(x))
+
+
+def instantiation_token(table: list[Var]) -> str:
+    """A GUID that changes whenever a name, reference or default changes."""
+    text = "\n".join(f"{v.name}|{v.vr}|{v.kind}|{v.causality}|{v.start!r}" for v in table)
+    return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "uvcosim-rexrov:" + text)) + "}"
+
+
+def generate_header(table: list[Var], token: str) -> str:
+    """The C header ``rexrov_vars.h``: value references, parameter layout and defaults."""
+    reals = [v for v in table if v.kind == "Real" and v.causality == "parameter"]
+    ints = [v for v in table if v.kind == "Integer"]
+    bools = [v for v in table if v.kind == "Boolean"]
+    lines = ["/* Generated by fmu_plant/build.py from fmu_plant/rexrov.json: do not edit. */",
+             "#ifndef REXROV_VARS_H", "#define REXROV_VARS_H", "",
+             f'#define MODEL_INSTANTIATION_TOKEN "{token}"',
+             f"#define MODEL_N_THRUSTERS {N_THRUSTERS}",
+             f"#define VR_TIME {VR_TIME}", f"#define VR_U {VR_U}", f"#define VR_ETA {VR_ETA}",
+             f"#define VR_ETA_MEAS {VR_ETA_MEAS}", f"#define VR_NU {VR_NU}",
+             f"#define VR_ETA_DOT {VR_ETA_DOT}", f"#define VR_V_CURRENT {VR_V_CURRENT}",
+             f"#define VR_REAL_PARAM {VR_REAL_PARAM}", f"#define VR_INT_PARAM {VR_INT_PARAM}",
+             f"#define VR_BOOL_PARAM {VR_BOOL_PARAM}", "",
+             f"#define MODEL_N_REAL_PARAMS {len(reals)}",
+             f"#define MODEL_N_INT_PARAMS {len(ints)}",
+             f"#define MODEL_N_BOOL_PARAMS {len(bools)}", ""]
+    seen = set()
+    for group in (reals, ints, bools):
+        prefix = {"Real": "P_", "Integer": "PI_", "Boolean": "PB_"}[group[0].kind]
+        for v in group:
+            if v.group not in seen:
+                seen.add(v.group)
+                lines.append(f"#define {prefix}{v.group} {v.param_index}")
+    lines += ["", "/* defaults = the start values in modelDescription.xml */",
+              "static const double MODEL_REAL_PARAM_DEFAULTS[MODEL_N_REAL_PARAMS] = {"]
+    lines += [f"    {_fmt(v.start)}, /* {v.name} */" for v in reals]
+    lines += ["};", "static const char *const MODEL_REAL_PARAM_NAMES[MODEL_N_REAL_PARAMS] = {"]
+    lines += [f'    "{v.name}",' for v in reals]
+    lines += ["};", "static const char *const MODEL_REAL_PARAM_UNITS[MODEL_N_REAL_PARAMS] = {"]
+    lines += [f'    "{v.unit}",' for v in reals]
+    lines += ["};", "static const int MODEL_INT_PARAM_DEFAULTS[MODEL_N_INT_PARAMS] = {"]
+    lines += [f"    {int(v.start)}, /* {v.name} */" for v in ints]
+    lines += ["};", "static const char *const MODEL_INT_PARAM_NAMES[MODEL_N_INT_PARAMS] = {"]
+    lines += [f'    "{v.name}",' for v in ints]
+    lines += ["};", "static const int MODEL_BOOL_PARAM_DEFAULTS[MODEL_N_BOOL_PARAMS] = {"]
+    lines += [f"    {1 if v.start else 0}, /* {v.name} */" for v in bools]
+    lines += ["};", "static const char *const MODEL_BOOL_PARAM_NAMES[MODEL_N_BOOL_PARAMS] = {"]
+    lines += [f'    "{v.name}",' for v in bools]
+    lines += ["};", "", "#endif", ""]
+    return "\n".join(lines)
+
+
+def _units_xml(table: list[Var]) -> str:
+    units = sorted({v.unit for v in table if v.unit} | {"s"})
+    return "  <UnitDefinitions>\n" + "".join(f'    <Unit name={quoteattr(u)}/>\n' for u in units) + \
+        "  </UnitDefinitions>\n"
+
+
+_LOG_CATEGORIES = [("logStatusError", "errors: bad input, bad parameters, calls out of order"),
+                   ("logStatusWarning", "warnings"),
+                   ("logEvents", "debug: state machine transitions (only with loggingOn)")]
+
+
+def _initial_dependencies(table: list[Var]) -> dict[str, list[str]]:
+    """Output group -> names of the parameters its value at t0 depends on."""
+    names = [v.name for v in table]
+    eta0 = [n for n in names if n.startswith("eta0[")]
+    etad0 = [n for n in names if n.startswith("eta_dot0[")]
+    cur = ["current_enabled", "seed_current", "V_c0", "dir_std_deg"]
+    noise = ["noise_enabled"]  # the noise starts at 0 (plant.md), so only eta0 matters
+    return {"ETA": eta0, "NU": eta0 + etad0, "ETA_DOT": etad0,
+            "ETA_MEAS": eta0 + noise, "V_CURRENT": cur}
+
+
+def generate_model_description(table: list[Var], token: str, fmi_version: int,
+                               sources: list[str]) -> str:
+    """modelDescription.xml for FMI 2.0 or 3.0 (same variables and value references)."""
+    vrs = {v.name: v.vr for v in table}
+    init_deps = _initial_dependencies(table)
+    outputs = [v for v in table if v.causality == "output"]
+    desc = ("RexROV work-class ROV (8 thrusters, 6 DOF, Fossen body-frame model) with ocean "
+            "current and position sensor noise; uvcosim plant")
+    head = ['<?xml version="1.0" encoding="UTF-8"?>']
+    if fmi_version == 2:
+        head.append(f'<fmiModelDescription fmiVersion="2.0" modelName="{MODEL_NAME}" guid="{token}" '
+                    f'description={quoteattr(desc)} generationTool="uvcosim fmu_plant/build.py" '
+                    'variableNamingConvention="structured" numberOfEventIndicators="0">')
+        head.append(f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER[2]}" '
+                    'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" '
+                    'canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="false" '
+                    'canBeInstantiatedOnlyOncePerProcess="false" canInterpolateInputs="false" '
+                    'maxOutputDerivativeOrder="0">')
+        head.append("    <SourceFiles>")
+        head += [f'      <File name="{s}"/>' for s in sources]
+        head.append("    </SourceFiles>")
+        head.append("  </CoSimulation>")
+    else:
+        head.append(f'<fmiModelDescription fmiVersion="3.0" modelName="{MODEL_NAME}" '
+                    f'instantiationToken="{token}" description={quoteattr(desc)} '
+                    'generationTool="uvcosim fmu_plant/build.py" variableNamingConvention="structured">')
+        head.append(f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER[3]}" '
+                    'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true" '
+                    'canSerializeFMUState="true" canBeInstantiatedOnlyOncePerProcess="false" '
+                    'hasEventMode="false" providesIntermediateUpdate="false"/>')
+    body = [_units_xml(table).rstrip("\n")]
+    body.append("  <LogCategories>")
+    body += [f'    <Category name="{n}" description={quoteattr(d)}/>' for n, d in _LOG_CATEGORIES]
+    body.append("  </LogCategories>")
+    body.append('  <DefaultExperiment startTime="0.0" stopTime="200.0" stepSize="0.001"/>')
+    body.append("  <ModelVariables>")
+    index_of: dict[str, int] = {}
+    if fmi_version == 3:
+        body.append(f'    <Float64 name="time" valueReference="{VR_TIME}" causality="independent" '
+                    'variability="continuous" unit="s" description="simulation time"/>')
+    for k, v in enumerate(table):
+        index_of[v.name] = k + 1
+        attrs = f'name={quoteattr(v.name)} valueReference="{v.vr}" description={quoteattr(v.description)}'
+        attrs += f' causality="{v.causality}" variability="{v.variability}"'
+        if fmi_version == 2:
+            if v.causality == "output":
+                attrs += ' initial="calculated"'
+            elif v.causality == "parameter":
+                attrs += ' initial="exact"'
+            if v.kind == "Real":
+                unit = f' unit={quoteattr(v.unit)}' if v.unit else ""
+                start = f' start="{_fmt(v.start)}"' if v.start is not None else ""
+                body.append(f'    <ScalarVariable {attrs}>\n      <Real{unit}{start}/>\n    </ScalarVariable>')
+            elif v.kind == "Integer":
+                body.append(f'    <ScalarVariable {attrs}>\n      <Integer start="{int(v.start)}"/>\n    </ScalarVariable>')
+            else:
+                body.append(f'    <ScalarVariable {attrs}>\n      <Boolean start="{str(bool(v.start)).lower()}"/>\n    </ScalarVariable>')
+        else:
+            tag = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}[v.kind]
+            if v.causality == "output":
+                attrs += ' initial="calculated"'
+            elif v.causality == "parameter":
+                attrs += ' initial="exact"'
+            if v.unit and v.kind == "Real":
+                attrs += f' unit={quoteattr(v.unit)}'
+            if v.start is not None:
+                s = (_fmt(v.start) if v.kind == "Real" else str(int(v.start)) if v.kind == "Integer"
+                     else str(bool(v.start)).lower())
+                attrs += f' start="{s}"'
+            body.append(f"    <{tag} {attrs}/>")
+    body.append("  </ModelVariables>")
+    body.append("  <ModelStructure>")
+    if fmi_version == 2:
+        body.append("    <Outputs>")
+        # no output depends directly on u: they are all functions of the state
+        body += [f'      <Unknown index="{index_of[v.name]}" dependencies=""/>' for v in outputs]
+        body.append("    </Outputs>")
+        body.append("    <InitialUnknowns>")
+        for v in outputs:
+            deps = sorted(index_of[n] for n in init_deps[v.group])
+            body.append(f'      <Unknown index="{index_of[v.name]}" dependencies="{" ".join(map(str, deps))}"/>')
+        body.append("    </InitialUnknowns>")
+    else:
+        body += [f'    <Output valueReference="{v.vr}" dependencies=""/>' for v in outputs]
+        for v in outputs:
+            deps = sorted(vrs[n] for n in init_deps[v.group])
+            body.append(f'    <InitialUnknown valueReference="{v.vr}" dependencies="{" ".join(map(str, deps))}"/>')
+    body.append("  </ModelStructure>")
+    return "\n".join(head + body + ["</fmiModelDescription>", ""])
+
+
+def generate_build_description(sources: list[str]) -> str:
+    """sources/buildDescription.xml of the FMI 3.0 FMU (read by ``fmpy compile``)."""
+    files = "".join(f'      <SourceFile name="{s}"/>\n' for s in sources)
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n'
+            '<fmiBuildDescription fmiVersion="3.0">\n'
+            f'  <BuildConfiguration modelIdentifier="{MODEL_IDENTIFIER[3]}">\n'
+            '    <SourceFileSet language="C99">\n'
+            f'{files}'
+            '    </SourceFileSet>\n'
+            '  </BuildConfiguration>\n'
+            '</fmiBuildDescription>\n')
+
+
+# ----------------------------------------------------------------------------------------------
+# compile and pack
+# ----------------------------------------------------------------------------------------------
+def fmi_include_dir() -> Path:
+    """The FMI 2.0 / 3.0 headers that fmpy ships."""
+    import fmpy
+    return Path(fmpy.__file__).resolve().parent / "c-code"
+
+
+def _platform_dirs() -> tuple[str, str, str]:
+    """(FMI 2 platform dir, FMI 3 platform tuple, shared-library suffix)."""
+    import fmpy
+    suffix = {"darwin": ".dylib", "windows": ".dll"}.get(fmpy.system, ".so")
+    return fmpy.platform, fmpy.platform_tuple, suffix
+
+
+def source_files() -> list[Path]:
+    """Every file the FMU is built from (its age decides whether a rebuild is due)."""
+    return sorted(SRC_DIR.glob("*.c")) + sorted(SRC_DIR.glob("*.h")) + [VEHICLE_FILE, Path(__file__).resolve()]
+
+
+def compiler() -> str:
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if not cc:
+        raise BuildError("no C compiler found: set $CC or install cc/gcc")
+    return cc
+
+
+def build_fmu(fmi_version: int, output_dir: Path) -> Path:
+    """Generate, compile and pack the FMU into ``output_dir``; return its path (atomic rename)."""
+    if fmi_version not in (2, 3):
+        raise BuildError(f"fmi_version = {fmi_version!r}: choose 2 or 3")
+    table = variable_table()
+    token = instantiation_token(table)
+    ident = MODEL_IDENTIFIER[fmi_version]
+    sources = list(CORE_SOURCES) + [FMI_LAYER_SOURCE[fmi_version]]
+    headers = list(CORE_HEADERS) + [GENERATED_HEADER]
+    plat2, plat3, suffix = _platform_dirs()
+    output_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="rexrov_build_", dir=output_dir) as tmp:
+        root = Path(tmp) / "fmu"
+        srcdir = root / "sources"
+        srcdir.mkdir(parents=True)
+        for name in sources + list(CORE_HEADERS):
+            shutil.copy2(SRC_DIR / name, srcdir / name)
+        (srcdir / GENERATED_HEADER).write_text(generate_header(table, token))
+        (root / "modelDescription.xml").write_text(
+            generate_model_description(table, token, fmi_version, sources))
+        if fmi_version == 3:
+            (srcdir / "buildDescription.xml").write_text(generate_build_description(sources))
+        bindir = root / "binaries" / (plat2 if fmi_version == 2 else plat3)
+        bindir.mkdir(parents=True)
+        lib = bindir / (ident + suffix)
+        cmd = [compiler(), *CFLAGS, f"-I{srcdir}", f"-I{fmi_include_dir()}", "-o", str(lib),
+               *[str(srcdir / s) for s in sources], "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0 or proc.stderr.strip():
+            raise BuildError(f"compiling the FMI {fmi_version} FMU failed ({' '.join(cmd)}):\n"
+                             f"{proc.stdout}{proc.stderr}")
+        del headers
+        tmp_fmu = Path(tmp) / FMU_FILE_NAME[fmi_version]
+        with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+            for path in sorted(root.rglob("*")):
+                if path.is_file():
+                    zf.write(path, path.relative_to(root).as_posix())
+        final = output_dir / FMU_FILE_NAME[fmi_version]
+        os.replace(tmp_fmu, final)  # atomic: a reader never sees a half-written FMU
+    return final
+
+
+def default_output_dir() -> Path:
+    """``$UVCOSIM_FMU_DIR``, else ``fmu_plant/_build`` if writable, else a per-user cache dir."""
+    env = os.environ.get("UVCOSIM_FMU_DIR")
+    if env:
+        return Path(env)
+    local = PACKAGE_DIR / "_build"
+    try:
+        local.mkdir(exist_ok=True)
+        if os.access(local, os.W_OK):
+            return local
+    except OSError:
+        pass
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "uvcosim" / "fmu"
+    cache.mkdir(parents=True, exist_ok=True)
+    return cache
+
+
+def is_stale(fmu: Path) -> bool:
+    """True if the FMU is missing or older than any of its sources."""
+    if not fmu.exists():
+        return True
+    built = fmu.stat().st_mtime
+    return any(p.stat().st_mtime > built for p in source_files())
+
+
+@contextlib.contextmanager
+def _build_lock(directory: Path):
+    """An exclusive lock file, so that parallel callers build once, one at a time."""
+    directory.mkdir(parents=True, exist_ok=True)
+    with open(directory / ".build.lock", "w") as fh:
+        try:
+            import fcntl
+            fcntl.flock(fh, fcntl.LOCK_EX)
+        except ImportError:  # not POSIX: the atomic rename still protects readers
+            pass
+        yield
+
+
+def ensure_fmu(fmi_version: int = 2, force: bool = False, output_dir: Path | None = None) -> Path:
+    """Path of the FMU, built first if it is missing, older than its sources, or ``force``."""
+    if fmi_version not in (2, 3):
+        raise BuildError(f"fmi_version = {fmi_version!r}: choose 2 or 3")
+    out = Path(output_dir) if output_dir is not None else default_output_dir()
+    fmu = out / FMU_FILE_NAME[fmi_version]
+    if not force and not is_stale(fmu):
+        return fmu
+    with _build_lock(out):
+        if force or is_stale(fmu):  # another process may have built it while we waited
+            build_fmu(fmi_version, out)
+    return fmu
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``uvcosim build-fmu``: the last line printed is the FMU's path."""
+    parser = argparse.ArgumentParser(prog="uvcosim build-fmu",
+                                     description="Build the RexROV plant FMU from its C sources.")
+    parser.add_argument("--fmi-version", type=int, choices=(2, 3), default=2)
+    parser.add_argument("--output-dir", type=Path, default=None,
+                        help="where to write the FMU (default: $UVCOSIM_FMU_DIR or fmu_plant/_build)")
+    parser.add_argument("--force", action="store_true", help="rebuild even if the FMU is up to date")
+    args = parser.parse_args(argv)
+    try:
+        # an explicit build command always builds (that is what the user asked for)
+        fmu = ensure_fmu(args.fmi_version, force=True, output_dir=args.output_dir)
+    except BuildError as exc:
+        print(f"uvcosim build-fmu: error: {exc}", file=sys.stderr)
+        return 1
+    digest = hashlib.sha256(fmu.read_bytes()).hexdigest()[:12]
+    print(f"built FMI {args.fmi_version}.0 co-simulation FMU (sha256 {digest})")
+    print(fmu)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

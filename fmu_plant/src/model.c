@@ -1,0 +1,549 @@
+/*
+ * RexROV plant: the FMI-free model core (see model.h and the spec's plant.md).
+ *
+ * Units: SI throughout (m, rad, s, kg, N); internal time in integer nanoseconds.
+ */
+#include "model.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#define NT MODEL_N_THRUSTERS
+#define PI_VALUE 3.14159265358979323846
+
+static void fail(char *err, size_t len, const char *fmt, ...)
+{
+    va_list ap;
+    if (!err || len == 0) return;
+    va_start(ap, fmt);
+    vsnprintf(err, len, fmt, ap);
+    va_end(ap);
+}
+
+/* ------------------------------------------------------------------------------------------
+ * Random streams: xoshiro256** 1.0 (Blackman & Vigna 2018) seeded by splitmix64; Gaussian by
+ * Marsaglia's polar method. Integer arithmetic is exact on every platform; the Gaussian uses
+ * only sqrt (correctly rounded by IEEE 754) and log.
+ * ------------------------------------------------------------------------------------------ */
+static uint64_t splitmix64(uint64_t *x)
+{
+    uint64_t z = (*x += 0x9E3779B97F4A7C15ULL);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+}
+
+static void rng_seed(model_rng_t *r, int seed, uint64_t stream)
+{
+    /* one stream per (seed, stream id): the seed's 32 bits and the id never overlap */
+    uint64_t x = ((uint64_t)(uint32_t)seed) | (stream << 32);
+    int i;
+    for (i = 0; i < 4; i++) r->s[i] = splitmix64(&x);
+    r->has_spare = 0;
+    r->spare = 0.0;
+}
+
+static uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+
+static uint64_t rng_next(model_rng_t *r)
+{
+    uint64_t *s = r->s;
+    const uint64_t result = rotl(s[1] * 5, 7) * 9;
+    const uint64_t t = s[1] << 17;
+    s[2] ^= s[0];
+    s[3] ^= s[1];
+    s[1] ^= s[2];
+    s[0] ^= s[3];
+    s[2] ^= t;
+    s[3] = rotl(s[3], 45);
+    return result;
+}
+
+/* Standard normal sample. */
+static double rng_gauss(model_rng_t *r)
+{
+    double u, v, s, f;
+    if (r->has_spare) {
+        r->has_spare = 0;
+        return r->spare;
+    }
+    do {
+        u = 2.0 * ((double)(rng_next(r) >> 11) * 0x1.0p-53) - 1.0;
+        v = 2.0 * ((double)(rng_next(r) >> 11) * 0x1.0p-53) - 1.0;
+        s = u * u + v * v;
+    } while (s >= 1.0 || s == 0.0);
+    f = sqrt(-2.0 * log(s) / s);
+    r->spare = v * f;
+    r->has_spare = 1;
+    return u * f;
+}
+
+enum { STREAM_V = 1, STREAM_BETA = 2, STREAM_ALPHA = 3, STREAM_NOISE = 4 };
+
+/* ------------------------------------------------------------------------------------------
+ * small linear algebra (row-major)
+ * ------------------------------------------------------------------------------------------ */
+static void skew(const double r[3], double S[9])
+{
+    S[0] = 0.0;   S[1] = -r[2]; S[2] = r[1];
+    S[3] = r[2];  S[4] = 0.0;   S[5] = -r[0];
+    S[6] = -r[1]; S[7] = r[0];  S[8] = 0.0;
+}
+
+static void cross(const double a[3], const double b[3], double c[3])
+{
+    c[0] = a[1] * b[2] - a[2] * b[1];
+    c[1] = a[2] * b[0] - a[0] * b[2];
+    c[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+/* Cholesky test of a symmetric n x n matrix: returns -1 if positive definite, else the index
+ * of the failing pivot; *pivot receives that pivot (or the smallest one). tol is relative to
+ * the largest diagonal element. */
+static int cholesky_check(const double *A, int n, double tol, double *pivot)
+{
+    double L[64];
+    double dmax = 0.0, pmin = INFINITY;
+    int i, j, k;
+    for (i = 0; i < n; i++) dmax = fmax(dmax, fabs(A[i * n + i]));
+    for (j = 0; j < n; j++) {
+        double d = A[j * n + j];
+        for (k = 0; k < j; k++) d -= L[j * n + k] * L[j * n + k];
+        pmin = fmin(pmin, d);
+        if (!(d > tol * dmax) || !(dmax > 0.0)) {
+            *pivot = d;
+            return j;
+        }
+        L[j * n + j] = sqrt(d);
+        for (i = j + 1; i < n; i++) {
+            double s = A[i * n + j];
+            for (k = 0; k < j; k++) s -= L[i * n + k] * L[j * n + k];
+            L[i * n + j] = s / L[j * n + j];
+        }
+    }
+    *pivot = pmin;
+    return -1;
+}
+
+/* Gauss-Jordan inverse with partial pivoting of a 6x6 matrix; 0 on success. */
+static int invert6(const double *A, double *Ainv)
+{
+    double a[6][12];
+    int i, j, k;
+    for (i = 0; i < 6; i++)
+        for (j = 0; j < 12; j++) a[i][j] = j < 6 ? A[i * 6 + j] : (j - 6 == i ? 1.0 : 0.0);
+    for (k = 0; k < 6; k++) {
+        int p = k;
+        double piv;
+        for (i = k + 1; i < 6; i++)
+            if (fabs(a[i][k]) > fabs(a[p][k])) p = i;
+        if (!(fabs(a[p][k]) > 0.0)) return -1;
+        if (p != k)
+            for (j = 0; j < 12; j++) { double t = a[k][j]; a[k][j] = a[p][j]; a[p][j] = t; }
+        piv = a[k][k];
+        for (j = 0; j < 12; j++) a[k][j] /= piv;
+        for (i = 0; i < 6; i++) {
+            double f;
+            if (i == k) continue;
+            f = a[i][k];
+            if (f != 0.0)
+                for (j = 0; j < 12; j++) a[i][j] -= f * a[k][j];
+        }
+    }
+    for (i = 0; i < 6; i++)
+        for (j = 0; j < 6; j++) Ainv[i * 6 + j] = a[i][j + 6];
+    return 0;
+}
+
+/* ------------------------------------------------------------------------------------------
+ * kinematics: R(Theta) (Fossen eq. 2.18) and T(Theta) (eq. 2.29), ZYX Euler angles
+ * ------------------------------------------------------------------------------------------ */
+static void rotation(const double *eta, double R[9])
+{
+    const double cph = cos(eta[3]), sph = sin(eta[3]);
+    const double cth = cos(eta[4]), sth = sin(eta[4]);
+    const double cps = cos(eta[5]), sps = sin(eta[5]);
+    R[0] = cps * cth; R[1] = -sps * cph + cps * sth * sph; R[2] = sps * sph + cps * cph * sth;
+    R[3] = sps * cth; R[4] = cps * cph + sph * sth * sps;  R[5] = -cps * sph + sth * sps * cph;
+    R[6] = -sth;      R[7] = cth * sph;                    R[8] = cth * cph;
+}
+
+/* eta_dot = J(eta) nu, with the angle rates by T(Theta). */
+static void kinematics(const double *eta, const double *nu, const double R[9], double *eta_dot)
+{
+    const double cph = cos(eta[3]), sph = sin(eta[3]);
+    const double cth = cos(eta[4]), tth = tan(eta[4]);
+    int i;
+    for (i = 0; i < 3; i++) eta_dot[i] = R[3 * i] * nu[0] + R[3 * i + 1] * nu[1] + R[3 * i + 2] * nu[2];
+    eta_dot[3] = nu[3] + sph * tth * nu[4] + cph * tth * nu[5];
+    eta_dot[4] = cph * nu[4] - sph * nu[5];
+    eta_dot[5] = (sph * nu[4] + cph * nu[5]) / cth;
+}
+
+/* ------------------------------------------------------------------------------------------
+ * parameters
+ * ------------------------------------------------------------------------------------------ */
+void model_set_defaults(model_t *m)
+{
+    memset(m, 0, sizeof(*m));
+    memcpy(m->par.p, MODEL_REAL_PARAM_DEFAULTS, sizeof(m->par.p));
+    memcpy(m->par.pi, MODEL_INT_PARAM_DEFAULTS, sizeof(m->par.pi));
+    memcpy(m->par.pb, MODEL_BOOL_PARAM_DEFAULTS, sizeof(m->par.pb));
+}
+
+/* Lower bound of a scalar parameter: 1 = must be > 0, 2 = must be >= 0, 0 = any finite. */
+static int lower_bound_kind(int k)
+{
+    if (k == P_m || k == P_h_c || k == P_h_dir || k == P_h_n || k == P_tau_n || k == P_thrust_max ||
+        k == P_thruster_time_constant || k == P_solver_step)
+        return 1;
+    if (k == P_W || k == P_buoyancy || k == P_mu_c || k == P_w_c_std || k == P_dir_std_deg ||
+        k == P_noise_std || (k >= P_D_lin && k < P_D_lin + 6) || (k >= P_D_quad && k < P_D_quad + 6))
+        return 2;
+    return 0;
+}
+
+int model_check_real_param(int k, double value, char *err, size_t errlen)
+{
+    int kind;
+    if (k < 0 || k >= MODEL_N_REAL_PARAMS) {
+        fail(err, errlen, "real parameter index %d is out of range", k);
+        return -1;
+    }
+    if (!isfinite(value)) {
+        fail(err, errlen, "parameter %s = %g is not finite", MODEL_REAL_PARAM_NAMES[k], value);
+        return -1;
+    }
+    kind = lower_bound_kind(k);
+    if (kind == 1 && !(value > 0.0)) {
+        fail(err, errlen, "parameter %s = %.17g %s must be > 0", MODEL_REAL_PARAM_NAMES[k], value,
+             MODEL_REAL_PARAM_UNITS[k]);
+        return -1;
+    }
+    if (kind == 2 && !(value >= 0.0)) {
+        fail(err, errlen, "parameter %s = %.17g %s must be >= 0", MODEL_REAL_PARAM_NAMES[k], value,
+             MODEL_REAL_PARAM_UNITS[k]);
+        return -1;
+    }
+    /* grids and steps become integer nanoseconds: between 1 ns and 1e6 s */
+    if ((k == P_h_c || k == P_h_dir || k == P_h_n || k == P_solver_step) && !(value >= 1e-9 && value <= 1e6)) {
+        fail(err, errlen, "parameter %s = %.17g s must lie in [1e-9, 1e6] s", MODEL_REAL_PARAM_NAMES[k], value);
+        return -1;
+    }
+    return 0;
+}
+
+static int check_pitch(const model_t *m, const double *eta, const char *what, char *err, size_t errlen)
+{
+    if (!(fabs(cos(eta[4])) >= m->cos_pitch_limit)) {
+        fail(err, errlen,
+             "%s = %.17g rad (%.6g deg) is within %g deg of +-90 deg, where the Euler-angle "
+             "kinematics T(Theta) are singular", what, eta[4], eta[4] * 180.0 / PI_VALUE,
+             90.0 - MODEL_PITCH_LIMIT_DEG);
+        return -1;
+    }
+    return 0;
+}
+
+/* ------------------------------------------------------------------------------------------
+ * exogenous signals on their own grids
+ * ------------------------------------------------------------------------------------------ */
+static double knot_angle(const model_t *m, model_rng_t *r)
+{
+    return m->par.p[P_dir_std_deg] * (PI_VALUE / 180.0) * rng_gauss(r);
+}
+
+/* Bring the current's magnitude to grid index t_ns / h_c and its knots to t_ns / h_dir. */
+static void current_advance(const model_t *m, model_dyn_t *d, int64_t t_ns)
+{
+    const double *p = m->par.p;
+    const int64_t k = t_ns / m->hc_ns, j = t_ns / m->hdir_ns;
+    while (d->kV < k) {  /* eq. 52, Euler on the h_c grid: V_{k+1} = V_k + h_c(-mu_c V_k + w_k) */
+        const double w = p[P_w_c_mean] + p[P_w_c_std] * rng_gauss(&d->rng_V);
+        d->V += p[P_h_c] * (-p[P_mu_c] * d->V + w);
+        d->kV++;
+    }
+    while (d->jdir < j) {
+        d->beta_a = d->beta_b;
+        d->alpha_a = d->alpha_b;
+        d->beta_b = knot_angle(m, &d->rng_beta);
+        d->alpha_b = knot_angle(m, &d->rng_alpha);
+        d->jdir++;
+    }
+}
+
+/* Current velocity (NED, m/s) at time t_ns (may be fractional) inside the current knot span. */
+static void current_velocity(const model_t *m, const model_dyn_t *d, double t_ns, double vc[3])
+{
+    const double frac = (t_ns - (double)d->jdir * (double)m->hdir_ns) / (double)m->hdir_ns;
+    const double beta = d->beta_a + frac * (d->beta_b - d->beta_a);
+    const double alpha = d->alpha_a + frac * (d->alpha_b - d->alpha_a);
+    vc[0] = d->V * cos(alpha) * cos(beta);
+    vc[1] = d->V * sin(beta);
+    vc[2] = d->V * sin(alpha) * cos(beta);
+}
+
+/* Sensor noise filter to grid index t_ns / h_n (D17: two unity-gain first-order sections). */
+static void noise_advance(const model_t *m, model_dyn_t *d, int64_t t_ns)
+{
+    const int64_t k = t_ns / m->hn_ns;
+    const double a = m->a_noise, sd = m->par.p[P_noise_std];
+    int i;
+    while (d->kn < k) {
+        for (i = 0; i < 6; i++) {
+            const double n = sd * rng_gauss(&d->rng_noise);
+            d->y1[i] = a * d->y1[i] + (1.0 - a) * n;
+            d->y[i] = a * d->y[i] + (1.0 - a) * d->y1[i];
+        }
+        d->kn++;
+    }
+}
+
+/* ------------------------------------------------------------------------------------------
+ * dynamics
+ * ------------------------------------------------------------------------------------------ */
+/* C(Mx, v) v for C = [[0, -S(a1)], [-S(a1), -S(a2)]], a = Mx v (plant.md). */
+static void coriolis_times(const double *Mx, const double *v, double *out)
+{
+    double a[6], c[3];
+    int i, j;
+    for (i = 0; i < 6; i++) {
+        a[i] = 0.0;
+        for (j = 0; j < 6; j++) a[i] += Mx[i * 6 + j] * v[j];
+    }
+    cross(a, v + 3, c);               /* S(a1) v2 */
+    out[0] = -c[0]; out[1] = -c[1]; out[2] = -c[2];
+    cross(a, v, c);                   /* S(a1) v1 */
+    out[3] = -c[0]; out[4] = -c[1]; out[5] = -c[2];
+    cross(a + 3, v + 3, c);           /* S(a2) v2 */
+    out[3] -= c[0]; out[4] -= c[1]; out[5] -= c[2];
+}
+
+/* Right-hand side: x_dot for x = [eta, nu, thrust] with the current vc (NED) and commanded u. */
+static void rhs(const model_t *m, const double *x, const double vc[3], double *xdot)
+{
+    const double *p = m->par.p;
+    const double *eta = x, *nu = x + 6;
+    double R[9], nu_r[6], crb[6], ca[6], f[6], u_eff[NT];
+    const double sph = sin(eta[3]), cph = cos(eta[3]), sth = sin(eta[4]), cth = cos(eta[4]);
+    const double Wt = p[P_W], Bf = p[P_buoyancy];
+    const double *rg = p + P_r_g, *rb = p + P_r_b;
+    int i, j;
+
+    rotation(eta, R);
+    kinematics(eta, nu, R, xdot);   /* eta_dot = J(eta) nu */
+
+    for (i = 0; i < 6; i++) nu_r[i] = nu[i];
+    for (i = 0; i < 3; i++)  /* nu_r = nu - [R^T v_c; 0] */
+        nu_r[i] -= R[i] * vc[0] + R[3 + i] * vc[1] + R[6 + i] * vc[2];
+
+    coriolis_times(m->M_RB, nu, crb);
+    coriolis_times(m->M_A_sym, nu_r, ca);
+
+    for (j = 0; j < NT; j++) {
+        double uc = m->u_cmd[j];
+        if (m->par.pb[PB_thrust_saturation_enabled]) uc = fmax(-p[P_thrust_max], fmin(p[P_thrust_max], uc));
+        if (m->par.pb[PB_thruster_lag_enabled]) {
+            u_eff[j] = x[12 + j];
+            xdot[12 + j] = (uc - x[12 + j]) / p[P_thruster_time_constant];
+        } else {
+            u_eff[j] = uc;
+            xdot[12 + j] = 0.0;
+        }
+    }
+
+    for (i = 0; i < 6; i++) {
+        double tau = 0.0;
+        for (j = 0; j < NT; j++) tau += p[P_B_tcm + i * NT + j] * u_eff[j];
+        f[i] = tau - crb[i] - ca[i] - (p[P_D_lin + i] + p[P_D_quad + i] * fabs(nu_r[i])) * nu_r[i];
+    }
+    /* restoring forces g(eta), submerged body (Fossen eq. 4.6) */
+    f[0] -= (Wt - Bf) * sth;
+    f[1] -= -(Wt - Bf) * cth * sph;
+    f[2] -= -(Wt - Bf) * cth * cph;
+    f[3] -= -(rg[1] * Wt - rb[1] * Bf) * cth * cph + (rg[2] * Wt - rb[2] * Bf) * cth * sph;
+    f[4] -= (rg[2] * Wt - rb[2] * Bf) * sth + (rg[0] * Wt - rb[0] * Bf) * cth * cph;
+    f[5] -= -(rg[0] * Wt - rb[0] * Bf) * cth * sph - (rg[1] * Wt - rb[1] * Bf) * sth;
+
+    for (i = 0; i < 6; i++) {  /* nu_dot = M^-1 f */
+        double s = 0.0;
+        for (j = 0; j < 6; j++) s += m->Minv[i * 6 + j] * f[j];
+        xdot[6 + i] = s;
+    }
+}
+
+static void compute_outputs(model_t *m)
+{
+    const model_dyn_t *d = &m->dyn;
+    double R[9];
+    int i;
+    rotation(d->x, R);
+    kinematics(d->x, d->x + 6, R, m->eta_dot);
+    if (m->par.pb[PB_current_enabled]) current_velocity(m, d, (double)d->t_ns, m->v_current);
+    else m->v_current[0] = m->v_current[1] = m->v_current[2] = 0.0;
+    for (i = 0; i < 6; i++) m->eta_meas[i] = d->x[i] + (m->par.pb[PB_noise_enabled] ? d->y[i] : 0.0);
+}
+
+/* ------------------------------------------------------------------------------------------
+ * initialisation
+ * ------------------------------------------------------------------------------------------ */
+static int64_t to_ns(double seconds) { return (int64_t)llround(seconds * 1e9); }
+
+int model_initialize(model_t *m, double t_start, char *err, size_t errlen)
+{
+    const double *p = m->par.p;
+    double M[36], Msym[36], Ib[9], BBt[36], S[9], pivot, R[9];
+    model_dyn_t *d = &m->dyn;
+    int i, j, k;
+
+    if (!isfinite(t_start)) {
+        fail(err, errlen, "start time = %g is not finite", t_start);
+        return -1;
+    }
+    for (k = 0; k < MODEL_N_REAL_PARAMS; k++)
+        if (model_check_real_param(k, p[k], err, errlen)) return -1;
+
+    for (i = 0; i < 9; i++) Ib[i] = 0.5 * (p[P_I_b + i] + p[P_I_b + 3 * (i % 3) + i / 3]);
+    k = cholesky_check(Ib, 3, 1e-12, &pivot);
+    if (k >= 0) {
+        fail(err, errlen, "parameter I_b (inertia about CG, kg m^2) is not positive definite: "
+             "Cholesky pivot %d is %.6g (I_b[1,1] = %.6g, I_b[2,2] = %.6g, I_b[3,3] = %.6g)",
+             k + 1, pivot, p[P_I_b], p[P_I_b + 4], p[P_I_b + 8]);
+        return -1;
+    }
+    /* M_RB = [[m I3, -m S(r_g)], [m S(r_g), I_b]] */
+    skew(p + P_r_g, S);
+    for (i = 0; i < 6; i++)
+        for (j = 0; j < 6; j++) {
+            double v;
+            if (i < 3 && j < 3) v = (i == j) ? p[P_m] : 0.0;
+            else if (i < 3) v = -p[P_m] * S[i * 3 + (j - 3)];
+            else if (j < 3) v = p[P_m] * S[(i - 3) * 3 + j];
+            else v = p[P_I_b + (i - 3) * 3 + (j - 3)];
+            m->M_RB[i * 6 + j] = v;
+            m->M_A_sym[i * 6 + j] = 0.5 * (p[P_M_A + i * 6 + j] + p[P_M_A + j * 6 + i]);
+        }
+    for (i = 0; i < 36; i++) M[i] = m->M_RB[i] + p[P_M_A + i];
+    for (i = 0; i < 6; i++)
+        for (j = 0; j < 6; j++) Msym[i * 6 + j] = 0.5 * (M[i * 6 + j] + M[j * 6 + i]);
+    k = cholesky_check(Msym, 6, 1e-12, &pivot);
+    if (k >= 0) {
+        fail(err, errlen, "the inertia matrix M = M_RB + M_A is not positive definite: Cholesky "
+             "pivot %d is %.6g (M[%d,%d] = %.6g; check m, I_b, r_g and M_A)", k + 1, pivot, k + 1,
+             k + 1, M[k * 6 + k]);
+        return -1;
+    }
+    if (invert6(M, m->Minv)) {
+        fail(err, errlen, "the inertia matrix M = M_RB + M_A is singular");
+        return -1;
+    }
+    for (i = 0; i < 6; i++)
+        for (j = 0; j < 6; j++) {
+            double s = 0.0;
+            for (k = 0; k < NT; k++) s += p[P_B_tcm + i * NT + k] * p[P_B_tcm + j * NT + k];
+            BBt[i * 6 + j] = s;
+        }
+    k = cholesky_check(BBt, 6, 1e-10, &pivot);
+    if (k >= 0) {
+        fail(err, errlen, "parameter B_tcm (thruster matrix, 6 x %d) does not have full row rank 6: "
+             "row %d (B_tcm[%d,1] = %.6g, ...) depends on the rows above it (Cholesky pivot of "
+             "B_tcm B_tcm^T = %.6g)", NT, k + 1, k + 1, p[P_B_tcm + k * NT], pivot);
+        return -1;
+    }
+
+    m->cos_pitch_limit = cos(MODEL_PITCH_LIMIT_DEG * PI_VALUE / 180.0);
+    if (check_pitch(m, p + P_eta0, "parameter eta0[5] (initial pitch)", err, errlen)) return -1;
+
+    m->t_start = t_start;
+    m->solver_ns = to_ns(p[P_solver_step]);
+    m->hc_ns = to_ns(p[P_h_c]);
+    m->hdir_ns = to_ns(p[P_h_dir]);
+    m->hn_ns = to_ns(p[P_h_n]);
+    m->a_noise = exp(-p[P_h_n] / p[P_tau_n]);
+
+    memset(d, 0, sizeof(*d));
+    for (i = 0; i < 6; i++) d->x[i] = p[P_eta0 + i];
+    {   /* nu(0) = J(eta0)^-1 eta_dot0: R^T for the linear part, T^-1 for the angular part */
+        const double *e = p + P_eta0, *ed = p + P_eta_dot0;
+        const double cph = cos(e[3]), sph = sin(e[3]), cth = cos(e[4]), sth = sin(e[4]);
+        rotation(e, R);
+        for (i = 0; i < 3; i++) d->x[6 + i] = R[i] * ed[0] + R[3 + i] * ed[1] + R[6 + i] * ed[2];
+        d->x[9] = ed[3] - sth * ed[5];
+        d->x[10] = cph * ed[4] + cth * sph * ed[5];
+        d->x[11] = -sph * ed[4] + cth * cph * ed[5];
+    }
+    /* delivered thrust starts at rest (only used with the lag on) */
+    rng_seed(&d->rng_V, m->par.pi[PI_seed_current], STREAM_V);
+    rng_seed(&d->rng_beta, m->par.pi[PI_seed_current], STREAM_BETA);
+    rng_seed(&d->rng_alpha, m->par.pi[PI_seed_current], STREAM_ALPHA);
+    rng_seed(&d->rng_noise, m->par.pi[PI_seed_noise], STREAM_NOISE);
+    d->V = p[P_V_c0];
+    d->beta_a = knot_angle(m, &d->rng_beta);
+    d->alpha_a = knot_angle(m, &d->rng_alpha);
+    d->beta_b = knot_angle(m, &d->rng_beta);
+    d->alpha_b = knot_angle(m, &d->rng_alpha);
+    compute_outputs(m);
+    return 0;
+}
+
+double model_time(const model_t *m) { return m->t_start + 1e-9 * (double)m->dyn.t_ns; }
+
+/* ------------------------------------------------------------------------------------------
+ * stepping
+ * ------------------------------------------------------------------------------------------ */
+static int64_t next_multiple(int64_t t, int64_t h) { return (t / h + 1) * h; }
+
+int model_step(model_t *m, int64_t h_ns, char *err, size_t errlen)
+{
+    model_dyn_t d = m->dyn;  /* work on a copy: commit only on success */
+    const int64_t t_end = d.t_ns + h_ns;
+    const int current_on = m->par.pb[PB_current_enabled];
+    double k1[MODEL_NX], k2[MODEL_NX], k3[MODEL_NX], k4[MODEL_NX], xs[MODEL_NX];
+    double vc1[3] = {0, 0, 0}, vc2[3] = {0, 0, 0}, vc4[3] = {0, 0, 0};
+    int i;
+
+    while (d.t_ns < t_end) {
+        const int64_t t0 = d.t_ns;
+        int64_t t1 = next_multiple(t0, m->solver_ns);  /* the absolute solver grid */
+        double dt;
+        if (current_on) {   /* never straddle a jump of V or a kink of the direction */
+            const int64_t tc = next_multiple(t0, m->hc_ns), td = next_multiple(t0, m->hdir_ns);
+            if (tc < t1) t1 = tc;
+            if (td < t1) t1 = td;
+        }
+        if (t_end < t1) t1 = t_end;
+        dt = 1e-9 * (double)(t1 - t0);
+        if (check_pitch(m, d.x, "output eta[5] (pitch theta)", err, errlen)) return -1;
+        if (current_on) {
+            current_advance(m, &d, t0);
+            current_velocity(m, &d, (double)t0, vc1);
+            current_velocity(m, &d, 0.5 * ((double)t0 + (double)t1), vc2);
+            current_velocity(m, &d, (double)t1, vc4);
+        }
+        /* classical RK4 with the inputs held */
+        rhs(m, d.x, vc1, k1);
+        for (i = 0; i < MODEL_NX; i++) xs[i] = d.x[i] + 0.5 * dt * k1[i];
+        rhs(m, xs, vc2, k2);
+        for (i = 0; i < MODEL_NX; i++) xs[i] = d.x[i] + 0.5 * dt * k2[i];
+        rhs(m, xs, vc2, k3);
+        for (i = 0; i < MODEL_NX; i++) xs[i] = d.x[i] + dt * k3[i];
+        rhs(m, xs, vc4, k4);
+        for (i = 0; i < MODEL_NX; i++) d.x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        d.t_ns = t1;
+    }
+    for (i = 0; i < MODEL_NX; i++)
+        if (!isfinite(d.x[i])) {
+            fail(err, errlen, "the state became non-finite at t = %.9g s: %s%d] = %g",
+                 m->t_start + 1e-9 * (double)t_end, i < 6 ? "eta[" : i < 12 ? "nu[" : "thrust[",
+                 i < 6 ? i + 1 : i < 12 ? i - 5 : i - 11, d.x[i]);
+            return -1;
+        }
+    if (check_pitch(m, d.x, "output eta[5] (pitch theta)", err, errlen)) return -1;
+    if (current_on) current_advance(m, &d, t_end);
+    if (m->par.pb[PB_noise_enabled]) noise_advance(m, &d, t_end);
+    m->dyn = d;
+    compute_outputs(m);
+    return 0;
+}

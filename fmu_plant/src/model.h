@@ -1,0 +1,91 @@
+/*
+ * RexROV plant: the FMI-free model core.
+ *
+ * 6-DOF vehicle (Fossen body-frame form, plant.md / paper eq. 1), 8 thrusters with optional
+ * saturation and first-order lag, ocean current (paper eq. 52, spec D16), position sensor noise
+ * (paper Sec. 4.2, spec D17), seeded portable random streams (xoshiro256** seeded by
+ * splitmix64, Gaussian by Marsaglia's polar method) and a fixed-step RK4 that sub-steps any
+ * communication step.
+ *
+ * Everything in model_t is plain data (no pointers), so an FMU state is a memcpy of it.
+ * Time is kept as an integer count of nanoseconds since the start time so that it never
+ * drifts; every random sample belongs to its own grid index (t_ns / grid_ns).
+ */
+#ifndef REXROV_MODEL_H
+#define REXROV_MODEL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "rexrov_vars.h"
+
+#define MODEL_NX (12 + MODEL_N_THRUSTERS)   /* eta(6), nu(6), delivered thrust(8) */
+#define MODEL_ERR_LEN 512
+
+/* Pitch limit: |theta| within 1 deg of +-90 deg is refused (T(Theta) has 1/cos(theta)). */
+#define MODEL_PITCH_LIMIT_DEG 89.0
+
+typedef struct {
+    uint64_t s[4];
+    int has_spare;     /* the polar method makes pairs: the second one is kept here */
+    double spare;
+} model_rng_t;
+
+/* What the importer sets. */
+typedef struct {
+    double p[MODEL_N_REAL_PARAMS];
+    int pi[MODEL_N_INT_PARAMS];
+    int pb[MODEL_N_BOOL_PARAMS];
+} model_params_t;
+
+/* Everything that evolves in time (the part a step may roll back). */
+typedef struct {
+    int64_t t_ns;                        /* time since start, ns */
+    double x[MODEL_NX];                  /* eta, nu, delivered thrust */
+    /* current magnitude: V_k on the h_c grid */
+    model_rng_t rng_V, rng_beta, rng_alpha;
+    int64_t kV;                          /* grid index of V */
+    double V;
+    /* current direction: knots j and j+1 on the h_dir grid (rad) */
+    int64_t jdir;
+    double beta_a, beta_b, alpha_a, alpha_b;
+    /* sensor noise: filter states on the h_n grid */
+    model_rng_t rng_noise;
+    int64_t kn;
+    double y1[6], y[6];
+} model_dyn_t;
+
+typedef struct {
+    model_params_t par;
+    /* derived at initialisation (model_initialize) */
+    double t_start;                      /* s */
+    int64_t solver_ns, hc_ns, hdir_ns, hn_ns;
+    double M_RB[36], M_A_sym[36], Minv[36];
+    double a_noise;                      /* exp(-h_n / tau_n) */
+    double cos_pitch_limit;
+    /* state */
+    model_dyn_t dyn;
+    /* inputs (commanded thrust, N) */
+    double u_cmd[MODEL_N_THRUSTERS];
+    /* outputs at dyn.t_ns */
+    double eta_dot[6], eta_meas[6], v_current[3];
+} model_t;
+
+/* Parameters to the defaults of rexrov_vars.h; state zero; u = 0. */
+void model_set_defaults(model_t *m);
+
+/* Check every parameter, derive the constants and set the initial state at t_start.
+ * Returns 0, or -1 with a message naming the variable and its value in err. */
+int model_initialize(model_t *m, double t_start, char *err, size_t errlen);
+
+/* Advance by h_ns nanoseconds (RK4 sub-steps). On failure the state is unchanged and err
+ * names the variable and value (pitch singularity, non-finite state). */
+int model_step(model_t *m, int64_t h_ns, char *err, size_t errlen);
+
+/* Absolute time of the model, s. */
+double model_time(const model_t *m);
+
+/* Check one real parameter value as it is set (finite); 0 or -1 with err. */
+int model_check_real_param(int index, double value, char *err, size_t errlen);
+
+#endif
