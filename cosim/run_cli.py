@@ -1,0 +1,314 @@
+"""``uvcosim run`` and ``uvcosim inspect``, and :func:`run_system_file` for programs.
+
+Exit codes: 0 the run completed; 1 the run failed (``error: slave 'x' at t = ... s: cause``);
+2 usage; 64 a bad system file or value (``error: FILE:LINE: ...``, nothing run); 130 Ctrl-C
+(results up to that point are flushed).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 64, 130
+
+
+def default_output_dir(system_file: str | Path) -> Path:
+    """``results/<system file stem>/`` relative to the working directory."""
+    return Path("results") / Path(system_file).stem
+
+
+class ProgressBar:
+    """A hook that draws ``[#####.....] 45%  t = 90/200 s  ETA 12 s`` on a terminal.
+
+    Nothing is drawn during the first ``delay`` seconds, so short runs stay silent.
+    """
+
+    def __init__(self, stream=None, delay: float = 2.0, every: int = 512):
+        self.stream = stream if stream is not None else sys.stderr
+        self.delay, self.every = delay, every
+        self.shown = False
+
+    def on_start(self, algorithm) -> None:
+        self.algorithm = algorithm
+        self.wall0 = self.last = time.monotonic()
+
+    def after_step(self, k: int, slave_ns) -> None:
+        if k % self.every:
+            return
+        now = time.monotonic()
+        if now - self.wall0 < self.delay or now - self.last < 0.2:
+            return
+        self.last = now
+        a = self.algorithm
+        done = (k + 1) / a.n_steps
+        eta = (now - self.wall0) * (1 - done) / done
+        bar = "#" * int(30 * done)
+        self.stream.write(f"\r[{bar:<30}] {100 * done:5.1f}%  t = {a.time(k + 1):.6g}/{a.stop:.6g} s  "
+                          f"ETA {eta:4.0f} s ")
+        self.stream.flush()
+        self.shown = True
+
+    def on_stop(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def make_recorders(loaded, output_dir: Path) -> list:
+    from cosim.recorder import Recorder
+    run_info = {"system_file": str(loaded.path), "system_sha256": loaded.sha256}
+    return [Recorder(loaded.system, Path(output_dir) / spec.file, spec.variables, spec.decimation, spec.format,
+                     run_info) for spec in loaded.records]
+
+
+def run_system_file(path: str | Path, output_dir: str | Path | None = None, overrides=None,
+                    stop_time: float | None = None, step: float | None = None, hooks: Sequence[Any] = (),
+                    progress: bool = False, plot: bool = False):
+    """Load, check and run a system file; return the :class:`cosim.algorithm.RunResult`.
+
+    Raises :class:`cosim.systemfile.SystemFileError` (nothing run) for a bad file or override.
+    A failing slave or Ctrl-C does not raise: ``result.status`` says so and the results up to
+    that point are on disk. ``result.output_files`` lists the files written.
+    """
+    from cosim.algorithm import FixedStepAlgorithm
+    from cosim.systemfile import load_system
+    loaded = load_system(path, overrides=overrides, stop_time=stop_time, step=step)
+    out = Path(output_dir) if output_dir is not None else default_output_dir(path)
+    out.mkdir(parents=True, exist_ok=True)
+    recorders = make_recorders(loaded, out)
+    all_hooks = list(hooks) + ([ProgressBar()] if progress else [])
+    s = loaded.settings
+    algorithm = FixedStepAlgorithm(loaded.system, s.step, s.start, n_steps=s.n_steps, observers=recorders,
+                                   hooks=all_hooks)
+    result = algorithm.run()
+    result.output_files = [r.path for r in recorders] + [r.meta_path for r in recorders]
+    if plot:
+        for r in recorders:
+            if r.rows_written:
+                result.output_files.append(plot_results(r.path))
+    return result
+
+
+def plot_results(path: str | Path) -> Path:
+    """A PNG beside a CSV or MAT result file: one panel per port, against time."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    path = Path(path)
+    if path.suffix == ".mat":
+        import scipy.io
+        mat = scipy.io.loadmat(path)
+        t = mat["time"].ravel()
+        data = mat["data"]
+        names = [str(np.ravel(n)[0]) for n in np.ravel(mat["names"])]
+    else:
+        with open(path, encoding="utf-8") as f:
+            names = f.readline().strip().split(",")[1:]
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        t, data = table[:, 0], table[:, 1:]
+    groups: dict[str, list[int]] = {}
+    for i, name in enumerate(names):
+        groups.setdefault(name.split("[")[0], []).append(i)
+    n = max(1, len(groups))
+    fig, axes = plt.subplots(n, 1, figsize=(8, 1.8 * n + 0.6), sharex=True, squeeze=False)
+    for ax, (port, columns) in zip(axes[:, 0], groups.items()):
+        for i in columns:
+            ax.plot(t, data[:, i], lw=0.8, label=names[i][len(port):] or port)
+        ax.set_ylabel(port, fontsize=8)
+        if len(columns) > 1:
+            ax.legend(fontsize=6, ncol=min(len(columns), 8), loc="upper right")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.tight_layout()
+    png = path.with_suffix(".png")
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+    return png
+
+
+def _run_parser():
+    from cosim import realtime
+    parser = argparse.ArgumentParser(
+        prog="uvcosim run",
+        description="Run a system file (TOML) on a fixed communication step and record the results "
+                    "(CSV with time first, a .meta.json beside each file).",
+        epilog="exit codes: 0 completed, 1 the run failed (results up to the failure are kept), 2 usage, "
+               "64 bad system file or value (nothing run), 130 interrupted (Ctrl-C)")
+    parser.add_argument("system", metavar="SYSTEM.toml", help="the system file")
+    parser.add_argument("--stop-time", type=float, metavar="T", help="stop time in s (overrides [simulation] stop)")
+    parser.add_argument("--step", type=float, metavar="H", help="communication step in s (overrides [simulation] step)")
+    parser.add_argument("--set", action="append", default=[], metavar="SLAVE.VAR=VALUE", dest="overrides",
+                        help="set a parameter; VALUE is a TOML value: true, 1.5, [1, 2], \"text\" (repeatable)")
+    parser.add_argument("-o", "--output-dir", metavar="DIR", help="where results go (default: results/<system file stem>/)")
+    parser.add_argument("--plot", action="store_true", help="also write a PNG of each record file")
+    parser.add_argument("--no-progress", action="store_true", help="never draw the progress bar")
+    realtime.add_arguments(parser)
+    return parser
+
+
+def run_main(argv: Sequence[str] | None = None) -> int:
+    """``uvcosim run SYSTEM.toml [--stop-time T] [--step H] [--set slave.var=VALUE]... [--output-dir DIR] [--plot]``."""
+    from cosim import realtime
+    from cosim.algorithm import FixedStepAlgorithm
+    from cosim.systemfile import SystemFileError, load_system
+    parser = _run_parser()
+    try:
+        args = parser.parse_args(list(argv) if argv is not None else None)
+    except SystemExit as e:
+        return EXIT_OK if e.code == 0 else EXIT_USAGE
+    for name in ("stop_time", "step"):
+        value = getattr(args, name)
+        if value is not None and not math.isfinite(value):
+            print(f"error: --{name.replace('_', '-')} {value!r} is not a finite number", file=sys.stderr)
+            return EXIT_CONFIG
+    try:
+        loaded = load_system(args.system, overrides=args.overrides, stop_time=args.stop_time, step=args.step)
+    except SystemFileError as e:
+        for line in e.lines():
+            print(f"error: {line}", file=sys.stderr)
+        return EXIT_CONFIG
+    except KeyboardInterrupt:
+        print("error: interrupted while loading the system", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    out = Path(args.output_dir) if args.output_dir else default_output_dir(args.system)
+    settings = loaded.settings
+    hooks = []
+    try:
+        hooks = list(realtime.hooks_from_args(args, round(settings.step * 1e9)) or [])
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return EXIT_CONFIG
+    if not args.no_progress and sys.stderr.isatty():
+        hooks.append(ProgressBar())
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        recorders = make_recorders(loaded, out)
+    except OSError as e:
+        print(f"error: cannot write to the output directory {str(out)!r}: {e}", file=sys.stderr)
+        return EXIT_FAILED
+    algorithm = FixedStepAlgorithm(loaded.system, settings.step, settings.start, n_steps=settings.n_steps,
+                                   observers=recorders, hooks=hooks)
+    result = None
+    try:
+        result = algorithm.run()
+    finally:
+        try:
+            realtime.finish(args, hooks, out)
+        except Exception as e:  # the report must not hide the run's own outcome
+            print(f"error: timing report: {type(e).__name__}: {e}", file=sys.stderr)
+    if args.plot:
+        for r in recorders:
+            if r.rows_written:
+                try:
+                    print(f"plot: {plot_results(r.path)}", file=sys.stderr)
+                except Exception as e:
+                    print(f"error: plot of {r.path}: {type(e).__name__}: {e}", file=sys.stderr)
+    files = ", ".join(str(r.path) for r in recorders)
+    if result.status == "completed":
+        print(f"completed {result.steps_completed} steps of {settings.step:g} s to t = {result.last_time:.9g} s "
+              f"in {result.wall_seconds:.2f} s wall; results: {files}", file=sys.stderr)
+        return EXIT_OK
+    print(f"error: {result.message}", file=sys.stderr)
+    if result.last_time is not None:
+        print(f"results up to t = {result.last_time:.9g} s kept in {files}", file=sys.stderr)
+    return EXIT_INTERRUPTED if result.status == "interrupted" else EXIT_FAILED
+
+
+# -- inspect -----------------------------------------------------------------------------
+def _port_rows(slave) -> list[tuple]:
+    rows = []
+    feedthrough = slave.feedthrough()
+    for causality in ("parameter", "input", "output"):
+        for port in slave.ports_of(causality).values():
+            start = port.start
+            if isinstance(start, list) and len(start) > 4:
+                start = f"[{', '.join(f'{v:g}' if isinstance(v, float) else str(v) for v in start[:3])}, ...]"
+            extra = ""
+            if causality == "output":
+                deps = sorted(feedthrough.get(port.name, ()))
+                extra = "depends on " + ", ".join(deps) if deps else "state only"
+            rows.append((port.name, causality, port.kind if port.kind != "real" else "", port.size,
+                         port.unit, "" if start is None else str(start), extra or port.description))
+    return rows
+
+
+def _print_table(rows, header, out) -> None:
+    rows = [tuple(str(c) for c in r) for r in rows]
+    widths = [max([len(h)] + [len(r[i]) for r in rows]) for i, h in enumerate(header)]
+    widths[-1] = 0
+    out.write("  " + "  ".join(h.ljust(w) for h, w in zip(header, widths)).rstrip() + "\n")
+    for r in rows:
+        out.write("  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() + "\n")
+
+
+def inspect_main(argv: Sequence[str] | None = None) -> int:
+    """``uvcosim inspect FMU|SYSTEM``: variables (units, causality, feedthrough) or slaves and connections."""
+    try:
+        return _inspect(argv)
+    except BrokenPipeError:  # `uvcosim inspect X | head`: the reader left, not an error
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
+
+
+def _inspect(argv) -> int:
+    parser = argparse.ArgumentParser(
+        prog="uvcosim inspect",
+        description="List the ports of an FMU (grouped x[1]..x[n] -> x, with units, causality, start values and "
+                    "direct feedthrough), or the slaves, connections and evaluation order of a system file.")
+    parser.add_argument("target", metavar="FMU|SYSTEM", help="an .fmu file, builtin:RexROV, or a system .toml file")
+    parser.add_argument("--scalars", action="store_true", help="for an FMU: also list every scalar variable")
+    try:
+        args = parser.parse_args(list(argv) if argv is not None else None)
+    except SystemExit as e:
+        return EXIT_OK if e.code == 0 else EXIT_USAGE
+    out = sys.stdout
+    target = args.target
+    if target.endswith(".toml"):
+        from cosim.systemfile import SystemFileError, load_system
+        try:
+            loaded = load_system(target)
+        except SystemFileError as e:
+            for line in e.lines():
+                print(f"error: {line}", file=sys.stderr)
+            return EXIT_CONFIG
+        s = loaded.settings
+        out.write(f"system {target}: step {s.step:g} s, start {s.start:g} s, stop {s.stop:g} s ({s.n_steps} steps)\n")
+        out.write(f"evaluation order: {' -> '.join(loaded.order)}\n")
+        for name, slave in loaded.system.slaves.items():
+            origin = getattr(slave, "path", None) or f"{type(slave).__module__}:{type(slave).__qualname__}"
+            out.write(f"\nslave {name} ({origin})\n")
+            _print_table(_port_rows(slave), ("name", "causality", "type", "size", "unit", "start", "notes"), out)
+        out.write("\nconnections:\n")
+        for c in loaded.system.connections:
+            out.write(f"  {c}\n")
+        out.write("\nrecord:\n")
+        for r in loaded.records:
+            out.write(f"  {r.file}: {', '.join(r.variables) if r.variables else 'every output'}"
+                      f" (decimation {r.decimation}, {r.format})\n")
+        return EXIT_OK
+    from cosim.fmu_slave import FmuSlave, resolve_fmu
+    try:
+        path = resolve_fmu(target, Path.cwd())
+        slave = FmuSlave(Path(path).stem, path)
+    except Exception as e:
+        print(f"error: {target}: {e}", file=sys.stderr)
+        return EXIT_CONFIG
+    md = slave.md
+    out.write(f"{path}: FMI {md.fmiVersion} co-simulation, model {md.modelName!r}, "
+              f"generated by {md.generationTool or '?'}\n")
+    if md.defaultExperiment is not None:
+        de = md.defaultExperiment
+        out.write(f"default experiment: start {de.startTime}, stop {de.stopTime}, step {de.stepSize}\n")
+    _print_table(_port_rows(slave), ("port", "causality", "type", "size", "unit", "start", "notes"), out)
+    if args.scalars:
+        out.write("\nscalar variables:\n")
+        _print_table([(v.name, v.valueReference, v.causality, v.variability, v.type, v.description or "")
+                      for v in md.modelVariables],
+                     ("name", "vr", "causality", "variability", "type", "description"), out)
+    return EXIT_OK

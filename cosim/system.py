@@ -1,0 +1,283 @@
+"""A system: named slaves, the connections between their ports, and the evaluation order.
+
+Vocabulary (used the same way everywhere in ``cosim``):
+
+- a *slave* (:class:`cosim.slave.Slave`) has named ports: inputs, outputs and parameters, each a
+  vector of ``size`` values with a unit;
+- an *endpoint* names a port of a slave, ``"plant.eta_meas"``, or one element of a vector port,
+  ``"plant.eta_meas[3]"`` (1-based, as in FMI);
+- a *connection* copies an output to an input at every communication point; whole ports connect
+  as a whole (sizes must match), an element connects to a size-1 input.
+
+Evaluation order (the exchange order at a communication point): a slave whose output depends
+directly on an input (``Slave.feedthrough()``) is evaluated after the slave that feeds that
+input, so that a controller's output at t_k uses the sensor value of t_k. A cycle of such
+dependencies is an algebraic loop and an error naming its members. Among the orders that respect
+feedthrough, the master prefers to evaluate a slave after all its sources, so that initial values
+propagate through as many connections as the wiring allows before the first step.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Any
+
+from cosim.slave import Port, Slave
+
+SLAVE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_ELEMENT = re.compile(r"^(?P<port>.+)\[(?P<index>\d+)\]$")
+
+
+class ConfigurationError(ValueError):
+    """A mistake in how a system is put together (found before anything runs).
+
+    ``where`` tells a caller that knows the source text where to point: for example
+    ``("connection", 3)`` for the fourth connection, ``("slave", "plant")``.
+    """
+
+    def __init__(self, message: str, where: tuple = ()):
+        super().__init__(message)
+        self.message = message
+        self.where = where
+
+
+class AlgebraicLoopError(ConfigurationError):
+    """Outputs that depend on each other at the same instant; ``members`` are the slave names."""
+
+    def __init__(self, message: str, members: list[str], connections: list["Connection"]):
+        super().__init__(message, ("loop", members))
+        self.members = members
+        self.connections = connections
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A port of a slave, or one element of it (``index`` 0-based, None for the whole port)."""
+
+    slave: str
+    port: str
+    index: int | None = None
+
+    def __str__(self) -> str:
+        return f"{self.slave}.{self.port}" + ("" if self.index is None else f"[{self.index + 1}]")
+
+
+@dataclass(frozen=True)
+class Connection:
+    source: Endpoint
+    target: Endpoint
+
+    def __str__(self) -> str:
+        return f"{self.source} -> {self.target}"
+
+
+class System:
+    """Slaves and connections, validated as they are added.
+
+    Use from Python::
+
+        system = System()
+        system.add(Constant("c", value=1.0))
+        system.add(Accumulator("acc"))
+        system.connect("c.y", "acc.u")
+        system.check()           # unconnected inputs, algebraic loops
+    """
+
+    def __init__(self):
+        self.slaves: dict[str, Slave] = {}
+        self.connections: list[Connection] = []
+        self._source_of: dict[tuple[str, str], Connection] = {}
+
+    # -- building ----------------------------------------------------------------------
+    def add(self, slave: Slave) -> Slave:
+        name = getattr(slave, "name", None)
+        if not isinstance(name, str) or not SLAVE_NAME.match(name):
+            raise ConfigurationError(f"slave name {name!r} is not a valid name (letters, digits, _; no dots)",
+                                     ("slave", name))
+        if name in self.slaves:
+            raise ConfigurationError(f"duplicate slave name {name!r}", ("slave", name))
+        self.slaves[name] = slave
+        return slave
+
+    def slave(self, name: str) -> Slave:
+        try:
+            return self.slaves[name]
+        except KeyError:
+            raise ConfigurationError(f"unknown slave {name!r} (slaves: {', '.join(self.slaves) or 'none'})",
+                                     ("slave", name)) from None
+
+    def endpoint(self, text: str, what: str = "endpoint") -> tuple[Endpoint, Port]:
+        """Parse ``"slave.port"`` or ``"slave.port[i]"`` and look it up."""
+        if not isinstance(text, str) or "." not in text:
+            raise ConfigurationError(f"{what} {text!r} is not of the form 'slave.variable'")
+        slave_name, port_name = text.split(".", 1)
+        slave = self.slave(slave_name)
+        port = slave.ports.get(port_name)
+        if port is not None:
+            return Endpoint(slave_name, port_name), port
+        match = _ELEMENT.match(port_name)
+        if match and match["port"] in slave.ports:
+            port = slave.ports[match["port"]]
+            i = int(match["index"])
+            if not 1 <= i <= port.size:
+                raise ConfigurationError(f"{what} {text!r}: index {i} is out of range, "
+                                         f"{slave_name}.{port.name} has {port.size} element(s)")
+            return Endpoint(slave_name, port.name, None if port.size == 1 else i - 1), port
+        raise ConfigurationError(f"slave {slave_name!r} has no variable {port_name!r}"
+                                 f"{_suggest(port_name, slave.ports)}")
+
+    def connect(self, source: str, target: str) -> Connection:
+        """Connect an output (or one element of it) to an input. Raises ConfigurationError."""
+        label = f"connection '{source} -> {target}'"
+        try:
+            src, src_port = self.endpoint(source, "source")
+            dst, dst_port = self.endpoint(target, "target")
+        except ConfigurationError as e:
+            raise ConfigurationError(f"{label}: {e.message}") from None
+        if src_port.causality != "output":
+            raise ConfigurationError(f"{label}: source {source} is {_article(src_port.causality)}, "
+                                     "not an output")
+        if dst_port.causality != "input":
+            raise ConfigurationError(f"{label}: target {target} is {_article(dst_port.causality)}, "
+                                     "not an input")
+        if dst.index is not None:
+            raise ConfigurationError(f"{label}: connect whole input ports; {target} is one element of "
+                                     f"{dst.slave}.{dst.port} (size {dst_port.size})")
+        src_size = 1 if src.index is not None else src_port.size
+        if src_size != dst_port.size:
+            raise ConfigurationError(f"{label}: size mismatch, {source} has {src_size} element(s), "
+                                     f"{target} has {dst_port.size}")
+        if src_port.unit and dst_port.unit and _unit_key(src_port.unit) != _unit_key(dst_port.unit):
+            raise ConfigurationError(f"{label}: unit mismatch, {source} is in {src_port.unit!r}, "
+                                     f"{target} expects {dst_port.unit!r}")
+        key = (dst.slave, dst.port)
+        if key in self._source_of:
+            raise ConfigurationError(f"{label}: input {target} is connected twice "
+                                     f"(already from {self._source_of[key].source})")
+        connection = Connection(src, dst)
+        self.connections.append(connection)
+        self._source_of[key] = connection
+        return connection
+
+    # -- queries -----------------------------------------------------------------------
+    def source_of(self, slave: str, port: str) -> Connection | None:
+        return self._source_of.get((slave, port))
+
+    def unconnected_inputs(self) -> list[tuple[str, Port]]:
+        return [(name, port) for name, slave in self.slaves.items()
+                for port in slave.ports_of("input").values() if (name, port.name) not in self._source_of]
+
+    def check(self) -> list[str]:
+        """Raise ConfigurationError for an unconnected input without a start value or an algebraic
+        loop; return the evaluation order (slave names)."""
+        for name, port in self.unconnected_inputs():
+            if port.start is None:
+                raise ConfigurationError(f"input {name}.{port.name} is not connected and has no start value",
+                                         ("input", name, port.name))
+        return self.evaluation_order()
+
+    def feedthrough_edges(self) -> list[Connection]:
+        """Connections whose target input is read directly by an output of the target slave."""
+        direct = {name: set().union(*slave.feedthrough().values()) if slave.ports_of("output") else set()
+                  for name, slave in self.slaves.items()}
+        return [c for c in self.connections if c.target.port in direct[c.target.slave]]
+
+    def evaluation_order(self) -> list[str]:
+        """A topological order of the feedthrough graph (see the module docstring).
+
+        Kahn's algorithm; among the ready slaves, the one with the fewest sources not yet placed
+        wins, then declaration order, so the order is deterministic.
+        """
+        names = list(self.slaves)
+        rank = {n: i for i, n in enumerate(names)}
+        needs: dict[str, set[str]] = {n: set() for n in names}      # feedthrough predecessors
+        sources: dict[str, set[str]] = {n: set() for n in names}    # every source slave
+        for c in self.feedthrough_edges():
+            needs[c.target.slave].add(c.source.slave)
+        for c in self.connections:
+            sources[c.target.slave].add(c.source.slave)
+        placed: list[str] = []
+        done: set[str] = set()
+        remaining = set(names)
+        while remaining:
+            ready = [n for n in remaining if needs[n] <= done and n not in needs[n]]
+            if not ready:
+                raise self._loop_error(remaining)
+            best = min(ready, key=lambda n: (len(sources[n] - done - {n}), rank[n]))
+            placed.append(best)
+            done.add(best)
+            remaining.discard(best)
+        return placed
+
+    def _loop_error(self, remaining: set[str]) -> AlgebraicLoopError:
+        edges = [c for c in self.feedthrough_edges()
+                 if c.source.slave in remaining and c.target.slave in remaining]
+        graph: dict[str, set[str]] = {n: set() for n in remaining}
+        for c in edges:
+            graph[c.source.slave].add(c.target.slave)
+        for component in _strongly_connected(graph):
+            if len(component) > 1 or component[0] in graph[component[0]]:
+                members = sorted(component, key=list(self.slaves).index)
+                inside = [c for c in edges if c.source.slave in members and c.target.slave in members]
+                detail = "; ".join(f"{c} (and an output of {c.target.slave} depends directly on "
+                                   f"{c.target.slave}.{c.target.port})" for c in inside)
+                return AlgebraicLoopError(f"algebraic loop between slave(s) {', '.join(members)}: {detail}",
+                                          members, inside)
+        raise AssertionError("no ready slave but no cycle found")  # Kahn's algorithm guarantees a cycle
+
+    def describe(self) -> str:
+        lines = ["slaves:"]
+        for name, slave in self.slaves.items():
+            lines.append(f"  {name} ({type(slave).__name__})")
+        lines.append("connections:")
+        lines += [f"  {c}" for c in self.connections] or ["  (none)"]
+        return "\n".join(lines)
+
+
+def _strongly_connected(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Tarjan's algorithm (iterative enough for the few slaves of a system)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    result: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            result.append(component)
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return result
+
+
+def _unit_key(unit: str) -> str:
+    """Units compare without spaces, '^' and '*' ("m/s^2" = "m/s2", "N m" = "N.m" is NOT assumed)."""
+    return unit.replace(" ", "").replace("^", "").replace("*", ".")
+
+
+def _article(causality: str) -> str:
+    return {"input": "an input", "output": "an output", "parameter": "a parameter"}.get(causality, causality)
+
+
+def _suggest(name: str, candidates: Any) -> str:
+    import difflib
+    close = difflib.get_close_matches(name, list(candidates), n=3, cutoff=0.6)
+    return f" (did you mean {', '.join(repr(c) for c in close)}?)" if close else ""

@@ -1,0 +1,600 @@
+"""System files (TOML): load, check everything before a run, report ``FILE:LINE: what is wrong``.
+
+Format::
+
+    [simulation]
+    step = 0.001          # s, communication step (> 0)
+    start = 0.0           # s (default 0)
+    stop = 200.0          # s (> start, a whole number of steps)
+
+    [slaves.plant]
+    fmu = "builtin:RexROV"            # or a path relative to this file
+    [slaves.plant.parameters]
+    eta0 = [1, 1, -1, 0.698132, 0.698132, 0.698132]
+
+    [slaves.observer]
+    python = "controllers.nussbaum_observer:NussbaumObserver"
+
+    connections = [...]   # top level, before the first table: "plant.eta_meas -> observer.eta_meas"
+
+    [[record]]            # zero or more; none = every output of every slave to results.csv
+    file = "thrust.csv"   # relative to the output directory
+    variables = ["controller.u", "plant.eta[3]", "observer.*"]
+    decimation = 1        # record every k-th communication point
+    format = "csv"        # or "mat"
+
+Every mistake is collected (not only the first) and raised as :class:`SystemFileError`, whose
+``errors`` are (file, line, message) triples; nothing is run. tomllib gives no positions, so the
+lines come from a small scanner of the raw text (:func:`locate_keys`).
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib
+import math
+import re
+import sys
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+from cosim.algorithm import steps_between
+from cosim.recorder import FORMATS, resolve_variables
+from cosim.slave import Slave
+from cosim.system import SLAVE_NAME, AlgebraicLoopError, ConfigurationError, System, _suggest
+
+TOP_LEVEL = ("simulation", "slaves", "connections", "record", "description", "title")
+SIMULATION_KEYS = ("step", "start", "stop")
+SLAVE_KEYS = ("fmu", "python", "parameters", "description")
+RECORD_KEYS = ("file", "variables", "decimation", "format")
+
+
+class SystemFileError(Exception):
+    """One or more mistakes in a system file (or in the overrides given with it)."""
+
+    def __init__(self, errors: list[tuple[str, int | None, str]]):
+        self.errors = errors
+        super().__init__("\n".join(self.lines()))
+
+    def lines(self) -> list[str]:
+        return [f"{f}:{line}: {msg}" if line else f"{f}: {msg}" for f, line, msg in self.errors]
+
+
+@dataclass
+class SimulationSettings:
+    step: float
+    start: float
+    stop: float
+    n_steps: int
+
+
+@dataclass
+class RecordSpec:
+    file: str = "results.csv"
+    variables: list[str] | None = None
+    decimation: int = 1
+    format: str = "csv"
+    line: int | None = None
+
+
+@dataclass
+class LoadedSystem:
+    system: System
+    settings: SimulationSettings
+    records: list[RecordSpec]
+    path: Path
+    sha256: str
+    order: list[str] = field(default_factory=list)
+
+
+# -- positions of keys in the raw text ------------------------------------------------------
+_BARE = re.compile(r"[A-Za-z0-9_\-]+")
+
+
+def _read_key(text: str, pos: int) -> tuple[list[str], int]:
+    """Read a (dotted, maybe quoted) key at pos; return its parts and the position after it."""
+    parts: list[str] = []
+    n = len(text)
+    while pos < n:
+        while pos < n and text[pos] in " \t":
+            pos += 1
+        if pos < n and text[pos] in "\"'":
+            quote = text[pos]
+            end = pos + 1
+            while end < n and text[end] != quote:
+                end += 2 if (quote == '"' and text[end] == "\\") else 1
+            parts.append(text[pos + 1:end])
+            pos = end + 1
+        else:
+            m = _BARE.match(text, pos)
+            if not m:
+                break
+            parts.append(m.group())
+            pos = m.end()
+        while pos < n and text[pos] in " \t":
+            pos += 1
+        if pos < n and text[pos] == ".":
+            pos += 1
+            continue
+        break
+    return parts, pos
+
+
+def locate_keys(text: str) -> dict[tuple, int]:
+    """Map key paths to 1-based line numbers: ``("slaves", "plant", "fmu")``, array elements
+    ``("connections", 3)``, arrays of tables ``("record", 0, "file")``, headers ``("slaves",
+    "plant")``. Also ``("__duplicate__", path)`` for tables declared twice. Valid TOML assumed."""
+    lines: dict[tuple, int] = {}
+    pos, n, line = 0, len(text), 1
+    table: tuple = ()
+    counts: dict[tuple, int] = {}
+
+    def skip_space(pos, line, newlines=True):
+        while pos < n:
+            c = text[pos]
+            if c == "\n":
+                if not newlines:
+                    break
+                line += 1
+                pos += 1
+            elif c in " \t\r":
+                pos += 1
+            elif c == "#":
+                while pos < n and text[pos] != "\n":
+                    pos += 1
+            else:
+                break
+        return pos, line
+
+    def skip_string(pos, line):
+        for quote in ('"""', "'''"):
+            if text.startswith(quote, pos):
+                end = text.find(quote, pos + 3)
+                while quote == '"""' and end > 0 and text[end - 1] == "\\":
+                    end = text.find(quote, end + 1)
+                end = n if end < 0 else end + 3
+                while end < n and text[end] == quote[0]:
+                    end += 1
+                return end, line + text.count("\n", pos, end)
+        quote = text[pos]
+        end = pos + 1
+        while end < n and text[end] != quote and text[end] != "\n":
+            end += 2 if (quote == '"' and text[end] == "\\") else 1
+        return end + 1, line
+
+    def value(pos, line, path):
+        """Scan one value starting at pos; record element/inline-key lines under path."""
+        c = text[pos] if pos < n else ""
+        if c in "\"'":
+            return skip_string(pos, line)
+        if c == "[":
+            pos += 1
+            index = 0
+            while True:
+                pos, line = skip_space(pos, line)
+                if pos >= n or text[pos] == "]":
+                    return pos + 1, line
+                lines[path + (index,)] = line
+                pos, line = value(pos, line, path + (index,))
+                index += 1
+                pos, line = skip_space(pos, line)
+                if pos < n and text[pos] == ",":
+                    pos += 1
+        if c == "{":
+            pos += 1
+            while True:
+                pos, line = skip_space(pos, line)
+                if pos >= n or text[pos] == "}":
+                    return pos + 1, line
+                if text[pos] == ",":
+                    pos += 1
+                    continue
+                key, pos = _read_key(text, pos)
+                lines[path + tuple(key)] = line
+                pos = text.index("=", pos) + 1
+                pos, line = skip_space(pos, line, newlines=False)
+                pos, line = value(pos, line, path + tuple(key))
+        while pos < n and text[pos] not in ",]}\n#":  # a bare value: number, date, true, false
+            pos += 1
+        return pos, line
+
+    while True:
+        pos, line = skip_space(pos, line)
+        if pos >= n:
+            break
+        if text.startswith("[[", pos):
+            key, pos = _read_key(text, pos + 2)
+            base = tuple(key)
+            index = counts.get(base, 0)
+            counts[base] = index + 1
+            table = base + (index,)
+            lines[table] = line
+            lines.setdefault(base, line)
+            pos = text.index("]]", pos) + 2
+        elif text[pos] == "[":
+            key, pos = _read_key(text, pos + 1)
+            table = tuple(key)
+            if table in lines and ("__header__",) + table in lines:
+                lines[("__duplicate__",) + table] = line
+            lines[("__header__",) + table] = line
+            lines[table] = line
+            pos = text.index("]", pos) + 1
+        else:
+            key, pos = _read_key(text, pos)
+            if not key:  # not expected in valid TOML; skip the line
+                while pos < n and text[pos] != "\n":
+                    pos += 1
+                continue
+            full = table + tuple(key)
+            lines[full] = line
+            for i in range(len(table) + 1, len(full)):  # dotted keys define their parents
+                lines.setdefault(full[:i], line)
+            pos = text.index("=", pos) + 1
+            pos, line = skip_space(pos, line, newlines=False)
+            pos, line = value(pos, line, full)
+    return lines
+
+
+# -- loading ----------------------------------------------------------------------------
+class _Errors:
+    def __init__(self, file: str, lines: dict[tuple, int]):
+        self.file = file
+        self.positions = lines
+        self.items: list[tuple[str, int | None, str]] = []
+
+    def line(self, *path) -> int | None:
+        path = tuple(path)
+        while path:
+            if path in self.positions:
+                return self.positions[path]
+            path = path[:-1]
+        return None
+
+    def add(self, path: Sequence, message: str) -> None:
+        self.items.append((self.file, self.line(*path), message))
+
+    def add_at(self, where: str, message: str) -> None:
+        self.items.append((where, None, message))
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _file_label(path: Path) -> str:
+    return str(path)
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """``"slave.var=VALUE"`` -> (slave, var, value); VALUE is read as a TOML value, else a string."""
+    if "=" not in text or "." not in text.split("=", 1)[0]:
+        raise ValueError(f"--set {text!r}: expected slave.variable=VALUE")
+    target, raw = text.split("=", 1)
+    slave, var = target.strip().split(".", 1)
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # a bare word: take it as a string
+    return slave, var.strip().strip('"'), value
+
+
+def _as_overrides(overrides) -> list[tuple[str, str, str, Any]]:
+    """Normalise overrides: a mapping {"slave.var": value} or "slave.var=VALUE" strings.
+    Returns (label, slave, variable, value)."""
+    if not overrides:
+        return []
+    result = []
+    if isinstance(overrides, Mapping):
+        for key, value in overrides.items():
+            if "." not in key:
+                raise ValueError(f"override {key!r}: expected slave.variable")
+            slave, var = key.split(".", 1)
+            result.append((f"--set {key}", slave, var, value))
+    else:
+        for text in overrides:
+            slave, var, value = parse_override(text)
+            result.append((f"--set {text}", slave, var, value))
+    return result
+
+
+def _make_slave(name: str, spec: dict, base_dir: Path, errors: _Errors) -> Slave | None:
+    has_fmu, has_python = "fmu" in spec, "python" in spec
+    if has_fmu == has_python:
+        errors.add(("slaves", name), f"slave '{name}': give exactly one of fmu = \"path\" or "
+                                     "python = \"package.module:Class\"")
+        return None
+    if has_fmu:
+        target = spec["fmu"]
+        if not isinstance(target, str) or not target:
+            errors.add(("slaves", name, "fmu"), f"slave '{name}': fmu = {target!r} is not a path")
+            return None
+        try:
+            from cosim.fmu_slave import FmuSlave, resolve_fmu
+            return FmuSlave(name, resolve_fmu(target, base_dir))
+        except Exception as e:
+            errors.add(("slaves", name, "fmu"), f"slave '{name}': {e}")
+            return None
+    target = spec["python"]
+    if not isinstance(target, str) or target.count(":") != 1:
+        errors.add(("slaves", name, "python"), f"slave '{name}': python = {target!r} is not of the form "
+                                               "\"package.module:Class\"")
+        return None
+    module_name, class_name = target.split(":")
+    if str(base_dir) not in sys.path:
+        sys.path.append(str(base_dir))  # modules beside the system file, after the installed ones
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as e:
+        errors.add(("slaves", name, "python"), f"slave '{name}': cannot import module {module_name!r}: "
+                                               f"{type(e).__name__}: {e}")
+        return None
+    cls = getattr(module, class_name, None)
+    if cls is None:
+        errors.add(("slaves", name, "python"), f"slave '{name}': module {module_name!r} has no class "
+                                               f"{class_name!r}{_suggest(class_name, dir(module))}")
+        return None
+    if not (isinstance(cls, type) and issubclass(cls, Slave)):
+        errors.add(("slaves", name, "python"), f"slave '{name}': {target} is not a Slave subclass")
+        return None
+    try:
+        return cls(name)
+    except Exception as e:
+        errors.add(("slaves", name, "python"), f"slave '{name}': {target}({name!r}) failed: "
+                                               f"{type(e).__name__}: {e}")
+        return None
+
+
+def _set_parameters(slave: Slave, params: dict, errors: _Errors, base: tuple, label: str) -> None:
+    first = tuple(getattr(slave, "STRUCTURAL_PARAMETERS", ("size",)))
+    for key in sorted(params, key=lambda k: (k not in first,)):
+        try:
+            slave.set_parameter(key, params[key], where=label)
+        except (KeyError, ValueError, TypeError) as e:
+            message = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
+            errors.add(base + (key,), f"slave '{slave.name}': {message}")
+
+
+def load_system(path: str | Path, overrides=None, stop_time: float | None = None,
+                step: float | None = None) -> LoadedSystem:
+    """Read and check a system file; raise :class:`SystemFileError` listing every mistake.
+
+    ``overrides``: ``["slave.var=VALUE", ...]`` (``--set``) or ``{"slave.var": value}``;
+    ``stop_time`` and ``step`` replace ``[simulation]`` values (s).
+    """
+    path = Path(path)
+    label = _file_label(path)
+    try:
+        raw = path.read_bytes()
+        text = raw.decode("utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise SystemFileError([(label, None, f"cannot read the system file: {e}")]) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        message = str(e)
+        m = re.search(r"\(at line (\d+), column \d+\)", message)
+        line = int(m.group(1)) if m else None
+        message = re.sub(r"\s*\(at line \d+, column \d+\)", "", message)
+        m = re.match(r"Cannot declare \('slaves', '([^']+)'\) twice", message)
+        if m:
+            message = f"duplicate slave name '{m.group(1)}'"
+        raise SystemFileError([(label, line, f"TOML syntax: {message}" if not m else message)]) from None
+    positions = locate_keys(text)
+    errors = _Errors(label, positions)
+    base_dir = path.resolve().parent
+
+    for key in data:
+        if key not in TOP_LEVEL:
+            errors.add((key,), f"unknown top-level key {key!r} (expected {', '.join(TOP_LEVEL[:4])})"
+                               f"{_suggest(key, TOP_LEVEL)}")
+
+    # [simulation]
+    sim = data.get("simulation")
+    settings = None
+    if not isinstance(sim, dict):
+        errors.add(("simulation",), "missing [simulation] table with step and stop (s)")
+    else:
+        for key in sim:
+            if key not in SIMULATION_KEYS:
+                errors.add(("simulation", key), f"unknown key simulation.{key}{_suggest(key, SIMULATION_KEYS)}")
+        values = {}
+        for key, default in (("step", None), ("start", 0.0), ("stop", None)):
+            given = {"step": step, "stop": stop_time}.get(key)
+            where = ("simulation", key)
+            if given is not None:
+                value, origin = given, f"--{'stop-time' if key == 'stop' else key}"
+            elif key in sim:
+                value, origin = sim[key], None
+            elif default is not None:
+                value, origin = default, None
+            else:
+                errors.add(("simulation",), f"simulation.{key} is missing (s)")
+                continue
+            if not _is_number(value):
+                msg = f"{key} = {value!r} is not a finite number (s)"
+                errors.add(where, msg) if origin is None else errors.add_at(f"{origin}", msg)
+                continue
+            values[key] = float(value)
+        if len(values) == 3:
+            try:
+                n = steps_between(values["start"], values["stop"], values["step"], "simulation.")
+                settings = SimulationSettings(values["step"], values["start"], values["stop"], n)
+            except ValueError as e:
+                msg = str(e)
+                bad = "step" if "step =" in msg and "must be > 0" in msg else "stop"
+                origin = {"step": step, "stop": stop_time}.get(bad)
+                if origin is not None:
+                    errors.add_at(f"--{'stop-time' if bad == 'stop' else 'step'}", msg)
+                else:
+                    errors.add(("simulation", bad), msg)
+
+    # [slaves.*]
+    system = System()
+    broken: set[str] = set()
+    slaves = data.get("slaves", {})
+    if not isinstance(slaves, dict) or not slaves:
+        errors.add(("slaves",), "no slaves: add at least one [slaves.NAME] table")
+        slaves = {} if not isinstance(slaves, dict) else slaves
+    for dup in [k for k in positions if k[:1] == ("__duplicate__",)]:
+        errors.add(dup, f"table [{'.'.join(dup[1:])}] is declared twice")
+    for name, spec in slaves.items():
+        if not isinstance(spec, dict):
+            errors.add(("slaves", name), f"slaves.{name} must be a table with fmu or python")
+            broken.add(name)
+            continue
+        if not SLAVE_NAME.match(name):
+            errors.add(("slaves", name), f"slave name {name!r} is not valid (letters, digits, _; no dots)")
+            broken.add(name)
+            continue
+        for key in spec:
+            if key not in SLAVE_KEYS:
+                errors.add(("slaves", name, key), f"slave '{name}': unknown key {key!r} "
+                                                  f"(expected {', '.join(SLAVE_KEYS[:3])}){_suggest(key, SLAVE_KEYS)}")
+        slave = _make_slave(name, spec, base_dir, errors)
+        if slave is None:
+            broken.add(name)
+            continue
+        params = spec.get("parameters", {})
+        if not isinstance(params, dict):
+            errors.add(("slaves", name, "parameters"), f"slave '{name}': parameters must be a table")
+        else:
+            _set_parameters(slave, params, errors, ("slaves", name, "parameters"), f"{label} slaves.{name}")
+        try:
+            system.add(slave)
+        except ConfigurationError as e:
+            errors.add(("slaves", name), e.message)
+            broken.add(name)
+
+    # --set overrides
+    try:
+        parsed = _as_overrides(overrides)
+    except ValueError as e:
+        errors.add_at("--set", str(e))
+        parsed = []
+    for origin, slave_name, var, value in parsed:
+        if slave_name in broken:
+            continue
+        if slave_name not in system.slaves:
+            errors.add_at(origin, f"unknown slave {slave_name!r} (slaves: {', '.join(system.slaves)})")
+            continue
+        try:
+            system.slaves[slave_name].set_parameter(var, value, where=origin)
+        except (KeyError, ValueError, TypeError) as e:
+            errors.add_at(origin, e.args[0] if isinstance(e, KeyError) and e.args else str(e))
+
+    # connections
+    connections = data.get("connections", [])
+    connection_line: dict[int, int | None] = {}
+    if not isinstance(connections, list):
+        errors.add(("connections",), "connections must be an array of \"a.x -> b.y\" strings")
+        connections = []
+    for i, entry in enumerate(connections):
+        where = ("connections", i)
+        connection_line[i] = errors.line(*where)
+        if not isinstance(entry, str) or entry.count("->") != 1:
+            errors.add(where, f"connection {entry!r} is not of the form \"slave.output -> slave.input\"")
+            continue
+        source, target = (part.strip() for part in entry.split("->"))
+        if source.split(".")[0] in broken or target.split(".")[0] in broken:
+            continue  # the slave's own error is reported
+        try:
+            system.connect(source, target)
+        except ConfigurationError as e:
+            errors.add(where, e.message)
+    _misplaced_connections(data, errors)
+
+    # whole-system checks
+    order: list[str] = []
+    if not broken:
+        for name, port in system.unconnected_inputs():
+            if port.start is None:
+                errors.add(("slaves", name), f"input {name}.{port.name} is not connected and has no start value")
+        try:
+            order = system.evaluation_order()
+        except AlgebraicLoopError as e:
+            first = _index_of(connections, e.connections[0]) if e.connections else None
+            errors.add(("connections",) if first is None else ("connections", first), e.message)
+
+    # [[record]]
+    records: list[RecordSpec] = []
+    blocks = data.get("record", [])
+    if isinstance(blocks, dict) or not isinstance(blocks, list):
+        errors.add(("record",), "record must be an array of tables: write [[record]], not [record]")
+        blocks = []
+    files_seen: dict[str, int] = {}
+    for i, block in enumerate(blocks):
+        base = ("record", i)
+        spec = RecordSpec(line=errors.line(*base))
+        if not isinstance(block, dict):
+            errors.add(base, "each [[record]] must be a table")
+            continue
+        for key in block:
+            if key not in RECORD_KEYS:
+                errors.add(base + (key,), f"record: unknown key {key!r} (expected {', '.join(RECORD_KEYS)})"
+                                          f"{_suggest(key, RECORD_KEYS)}")
+        fmt = block.get("format", "csv")
+        if fmt not in FORMATS:
+            errors.add(base + ("format",), f"record: format = {fmt!r} is not one of {', '.join(FORMATS)}")
+        else:
+            spec.format = fmt
+        default_file = "results.csv" if fmt != "mat" else "results.mat"
+        file = block.get("file", default_file if len(blocks) == 1 else f"results_{i + 1}.{spec.format}")
+        if not isinstance(file, str) or not file or Path(file).is_absolute() or ".." in Path(file).parts:
+            errors.add(base + ("file",), f"record: file = {file!r} must be a relative path inside the output directory")
+        elif file in files_seen:
+            errors.add(base + ("file",), f"record: file {file!r} is written by two [[record]] blocks")
+        else:
+            files_seen[file] = i
+            spec.file = file
+        dec = block.get("decimation", 1)
+        if isinstance(dec, bool) or not isinstance(dec, int) or dec < 1:
+            errors.add(base + ("decimation",), f"record: decimation = {dec!r} must be an integer >= 1")
+        else:
+            spec.decimation = dec
+        variables = block.get("variables")
+        if variables is not None and (not isinstance(variables, list) or not variables):
+            errors.add(base + ("variables",), "record: variables must be a non-empty list of \"slave.variable\"")
+            variables = None
+        elif variables is not None:
+            if not any(v.split(".")[0] in broken for v in variables if isinstance(v, str)):
+                try:
+                    resolve_variables(system, variables)
+                except ConfigurationError as e:
+                    errors.add(base + ("variables",) + tuple(e.where[1:2]), e.message)
+        spec.variables = variables
+        records.append(spec)
+    if not blocks:
+        records.append(RecordSpec())
+
+    if errors.items:
+        raise SystemFileError(errors.items)
+    return LoadedSystem(system, settings, records, path, hashlib.sha256(raw).hexdigest(), order)
+
+
+def _index_of(entries: list, connection) -> int:
+    text = str(connection).replace(" ", "")
+    for i, entry in enumerate(entries):
+        if isinstance(entry, str) and entry.replace(" ", "") == text:
+            return i
+    return 0
+
+
+def _misplaced_connections(data: dict, errors: _Errors) -> None:
+    """``connections = [...]`` written after a table header lands inside that table: say so."""
+    def walk(node, path):
+        if isinstance(node, dict):
+            for key, value in node.items():
+                if key == "connections" and path:
+                    errors.add(path + (key,), f"'connections' is inside [{'.'.join(map(str, path))}]; "
+                                              "write it at the top of the file, before the first table")
+                else:
+                    walk(value, path + (key,))
+        elif isinstance(node, list):
+            for i, value in enumerate(node):
+                if isinstance(value, dict):
+                    walk(value, path + (i,))
+    for key, value in data.items():
+        if key != "connections":
+            walk(value, (key,))
