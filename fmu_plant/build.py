@@ -28,8 +28,8 @@ Boolean parameters         3001 ``current_enabled``, 3002 ``noise_enabled``,
                            3003 ``thrust_saturation_enabled``, 3004 ``thruster_lag_enabled``
 =========================  =====================================================
 
-Command line: ``uvcosim build-fmu [--fmi-version {2,3}] [--output-dir DIR] [--force]``; the last
-line of output is the path of the FMU.
+Command line: ``uvcosim build-fmu [--fmi-version {2,3}] [--output-dir DIR]`` always rebuilds; the
+last line of output is the path of the FMU.
 """
 from __future__ import annotations
 
@@ -551,7 +551,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fmi-version", type=int, choices=(2, 3), default=2)
     parser.add_argument("--output-dir", type=Path, default=None,
                         help="where to write the FMU (default: $UVCOSIM_FMU_DIR or fmu_plant/_build)")
-    parser.add_argument("--force", action="store_true", help="rebuild even if the FMU is up to date")
     args = parser.parse_args(argv)
     try:
         # an explicit build command always builds (that is what the user asked for)
