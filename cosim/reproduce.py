@@ -41,7 +41,7 @@ DEFAULT_SEED_CURRENT = 1
 DEFAULT_SEED_NOISE = 2
 DEFAULT_OUT = "results"
 
-RUN_OUTPUT_OPTION = "--output"  # uvcosim run's option naming the output directory
+RUN_OUTPUT_OPTION = "--output-dir"  # uvcosim run's option naming the output directory
 POLL_SECONDS = 0.5
 
 
