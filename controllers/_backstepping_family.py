@@ -1,0 +1,263 @@
+"""What the proposed region controller (37) and the backstepping controller (54)-(55) share.
+
+Both are command-filtered backstepping laws on the observer's estimates (spec sections 6, 7.1):
+
+    e1 = eta_meas - x_d,                 alpha_c = the controller's virtual control (29) or (54)
+    dx2c/dt = (alpha_c - x2c) / theta    (27), (54);  x2c(0) = alpha_c(0)                 (D5)
+    e2 = x2_hat - x2c
+    Phi = Phi(x2_hat + T1 x1_hat),  F_hat = W_hat Phi                                      (35), (36)
+    v = T1^2 eta_meas + T1 x2_hat + s_ff dx2c/dt - F_hat - C - b3 e2 - Xi_hat tanh(e2/rho_b) + extra(e2)
+    u = E(eta_meas)^+ v = B^+ M J(eta_meas)^-1 v                                           (37), (55), D1
+    dW_hat/dt = Gamma1 e2 Phi^T - beta1 W_hat,  W_hat(0) = 0                               (38), typos 23, 25
+    dXi_hat/dt = Gamma2 e2^T tanh(e2/rho_b) - beta2 Xi_hat,  Xi_hat(0) = 0                 (38), D6
+
+D8 (critical): the paper's (37)/(54) write +(x2c - alpha_c)/theta in u0, i.e. s_ff = -1 on
+dx2c/dt; that sign cancels a term of the wrong sign in (34) and the loop diverges. The corrected
+law uses +dx2c/dt = +(alpha_c - x2c)/theta (s_ff = +1, ``ff_sign = "corrected"``, default);
+``ff_sign = "paper"`` keeps the literal sign for the demonstration only.
+
+Integration over a communication step [t, t+h] with the inputs held: classical RK4 at step
+min(substep, h). With eta_meas, x_d, x_d_dot, x1_hat, x2_hat held, Phi is constant over the step
+and alpha_c depends only on t (through rho(t)), so per DOF the filter is a forced linear ODE and
+W_hat = c(t) W_hat(t_k) + g(t) Phi^T exactly, with dc/dt = -beta1 c, dg/dt = Gamma1 e2 - beta1 g:
+RK4 on (x2c, g, c, Xi_hat) is RK4 on (x2c, W_hat, Xi_hat), at 6 numbers instead of 324.
+
+Performance function (spec section 8, eq. 51), per DOF (D7): rho(t) = ((rho_0 - rho_inf)
+exp(-mu_rho t) + rho_inf - eps1)^3 / 6, and z = max(|e1| - eps1, 0)^3 / 6; z < rho is
+equivalent to |e1| < (rho_0 - rho_inf) exp(-mu_rho t) + rho_inf. Barrier guard (6.4): the
+denominators use max(rho - z, 1e-9 rho); every communication point with some rho - z <= 0 is
+counted in ``barrier_violations`` and the run goes on.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cosim.slave import Input, Output, Parameter, PythonSlave
+
+from ._common import (check_finite_inputs, load_model_of, require_positive, rk4_forced_decay,
+                      substep_parameter, substeps, vehicle_parameters)
+from .rbf import RBFNetwork, rk4_linear_factors
+
+FF_SIGNS = {"corrected": 1.0, "paper": -1.0}
+GUARD = 1e-9  # relative floor of rho - z in the denominators (spec 6.4)
+
+
+def performance_function(t, rho_0, rho_inf, mu_rho, eps1):
+    """(rho(t), rho_dot(t)) of (51) in the z-domain (units m^3 or rad^3), per DOF (D7)."""
+    decay = (rho_0 - rho_inf) * math.exp(-mu_rho * t)
+    base = decay + rho_inf - eps1
+    return base ** 3 / 6.0, -0.5 * mu_rho * decay * base * base
+
+
+def error_band(t, rho_0=2.0, rho_inf=0.3, mu_rho=0.1):
+    """The bound b(t) = (rho_0 - rho_inf) exp(-mu_rho t) + rho_inf on |e1| that z < rho means (51)."""
+    return (rho_0 - rho_inf) * np.exp(-mu_rho * np.asarray(t)) + rho_inf
+
+
+def H_n(n: int, s: float, d: float) -> float:
+    """H_n(s, d) = max(|s| - d, 0)^n / n! (25): the dead-zone powers of the barrier (m^n or rad^n)."""
+    return max(abs(s) - d, 0.0) ** n / math.factorial(n)
+
+
+def dH_n_ds(n: int, s: float, d: float) -> float:
+    """dH_n/ds = H_{n-1}(s, d) sign(s) for n >= 2 (and sign(s) 1{|s| > d} for n = 1)."""
+    sgn = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+    if n == 1:
+        return sgn if abs(s) > d else 0.0
+    return H_n(n - 1, s, d) * sgn
+
+
+class FilteredBacksteppingSlave(PythonSlave):
+    """Base of :class:`RegionTrackingController` and :class:`BacksteppingController`.
+
+    A subclass sets ``CONTROLLER_PARAMETERS`` and implements :meth:`alpha_dof` (virtual control
+    of one DOF) and :meth:`extra_feedback` (the terms of v beyond the common ones).
+    """
+
+    INPUTS = [Input("eta_meas", 6, "m, rad", "measured pose"),
+              Input("x1_hat", 6, "m, rad", "observer estimate of x1 = eta"),
+              Input("x2_hat", 6, "m/s, rad/s", "observer estimate of x2 = eta_dot - T1 eta"),
+              Input("x_d", 6, "m, rad", "desired pose"),
+              Input("x_d_dot", 6, "m/s, rad/s", "desired pose rate")]
+    OUTPUTS = [Output("u", 8, "N", "thruster forces E(eta_meas)^+ v"),
+               Output("F_hat", 6, "m/s^2, rad/s^2", "network output W_hat Phi(x2_hat + T1 x1_hat), for the observer (D3)"),
+               Output("e1", 6, "m, rad", "tracking error eta_meas - x_d"),
+               Output("rho_minus_z", 6, "m^3, rad^3", "barrier margin rho(t) - z (unguarded; <= 0: region lost)"),
+               Output("W_hat_norm", 1, "m/s^2", "Frobenius norm of W_hat"),
+               Output("Xi_hat", 1, "m/s^2", "robust gain estimate Xi_hat (38)"),
+               Output("barrier_violations", 1, "", "cumulative count of communication points with some rho - z <= 0"),
+               Output("max_phi", 1, "", "largest RBF activation max Phi")]
+    FEEDTHROUGH = {"u": ["eta_meas", "x1_hat", "x2_hat", "x_d", "x_d_dot"],
+                   "F_hat": ["x1_hat", "x2_hat"],
+                   "max_phi": ["x1_hat", "x2_hat"],
+                   "e1": ["eta_meas", "x_d"],
+                   "rho_minus_z": ["eta_meas", "x_d"],
+                   "barrier_violations": ["eta_meas", "x_d"]}
+
+    @staticmethod
+    def common_parameters(theta, rho_b_doc):
+        return [
+            *vehicle_parameters(),
+            Parameter("T1", 2.5, 6, "1/s", "coordinate transform gain T1 (3), same as the observer's; paper 2.5 I"),
+            Parameter("theta", theta, unit="s", description="command filter time constant theta (27)"),
+            Parameter("b3", 2.0, unit="1/s", description="e2 feedback gain b3 (37)/(55); paper 2"),
+            Parameter("rho_b", 2.0, unit="m/s", description=rho_b_doc),
+            Parameter("Gamma1", 0.5, description="network adaptation gain Gamma1 (38); paper 0.5"),
+            Parameter("beta1", 0.6, unit="1/s", description="network leakage beta1 (38); paper 0.6"),
+            Parameter("Gamma2", 0.1, description="robust-gain adaptation Gamma2 (38); paper 0.1"),
+            Parameter("beta2", 0.05, unit="1/s", description="robust-gain leakage beta2 (38); paper 0.05"),
+            Parameter("sigma", 0.1, unit="m/s", description="RBF width sigma (35); paper 0.1 (nearly inert, spec 5)"),
+            Parameter("ff_sign", "corrected", description="sign of the filter term in u0: 'corrected' = +(alpha_c - x2c)/theta "
+                                                          "(D8, default) or 'paper' = +(x2c - alpha_c)/theta (diverges; demonstration only)"),
+            Parameter("eps1", 0.1, 6, "m, rad", "dead zone eps1 of H_n (25); paper 0.1"),
+            Parameter("rho_0", 2.0, 6, "m, rad", "initial error band: |e1(0)| < rho_0 (51); paper rho_bar = 2"),
+            Parameter("rho_inf", 0.3, 6, "m, rad", "final error band rho_ (51); paper 0.3"),
+            Parameter("mu_rho", 0.1, 6, "1/s", "decay rate of the band mu_rho (51); paper 0.1"),
+            substep_parameter(),
+        ]
+
+    # -- to implement ------------------------------------------------------------------
+    def prepare_dof(self, i, e1, x1m, xdd):
+        """Quantities of DOF i that are constant while eta_meas, x_d, x_d_dot are held (a tuple)."""
+        raise NotImplementedError
+
+    def alpha_dof(self, held, rho, rho_dot):
+        """(alpha_c, C, rho - z) of one DOF from its :meth:`prepare_dof` tuple and rho(t), rho_dot(t).
+
+        C is the barrier term that also enters v (0 if none); rho - z is unguarded.
+        """
+        raise NotImplementedError
+
+    def extra_feedback(self, e2: np.ndarray) -> np.ndarray | float:
+        """Terms of v beyond -F_hat - C - b3 e2 - Xi_hat tanh(e2/rho_b) (0 if none)."""
+        return 0.0
+
+    def check_parameters(self):
+        pass
+
+    # -- slave ---------------------------------------------------------------------------
+    def setup(self, start_time):
+        p = self.p
+        require_positive(self, "theta", "rho_b", "sigma", "substep", "mu_rho")
+        if p["ff_sign"] not in FF_SIGNS:
+            raise ValueError(f"{self.name}: parameter 'ff_sign' = {p['ff_sign']!r}: expected one of {tuple(FF_SIGNS)}")
+        for i in range(6):
+            if not (p["rho_0"][i] > p["rho_inf"][i] > p["eps1"][i] >= 0.0):
+                raise ValueError(f"{self.name}: DOF {i + 1}: need rho_0 > rho_inf > eps1 >= 0 (51), got rho_0 = "
+                                 f"{p['rho_0'][i]}, rho_inf = {p['rho_inf'][i]}, eps1 = {p['eps1'][i]}")
+        self.check_parameters()
+        self.vehicle = load_model_of(self)
+        if self.vehicle.n_thrusters != self.ports["u"].size:
+            raise ValueError(f"{self.name}: the vehicle file has {self.vehicle.n_thrusters} thrusters, output u has "
+                             f"{self.ports['u'].size}")
+        self.network = RBFNetwork(p["sigma"])
+        self._ff = FF_SIGNS[p["ff_sign"]]
+        self._T1 = np.array(p["T1"])
+        self._band = [(float(p["rho_0"][i]), float(p["rho_inf"][i]), float(p["mu_rho"][i]), float(p["eps1"][i]))
+                      for i in range(6)]
+        self._uniform_band = all(b == self._band[0] for b in self._band)
+        self.x2c = [0.0] * 6
+        self.W_hat = np.zeros((6, self.network.size))
+        self.Xi_hat = 0.0
+        self.violations = 0
+        self._last_counted_t = None
+
+    def _prepare(self, e1, x1m, xdd):
+        return [self.prepare_dof(i, e1[i], x1m[i], xdd[i]) for i in range(6)]
+
+    def _alpha_all(self, t, held):
+        """alpha_c, C and rho - z of all DOFs at time t (lists), from the held per-DOF tuples."""
+        if self._uniform_band:  # the usual case: one performance function for all DOFs
+            rho, rho_dot = performance_function(t, *self._band[0])
+            results = [self.alpha_dof(k, rho, rho_dot) for k in held]
+        else:
+            results = [self.alpha_dof(k, *performance_function(t, *self._band[i])) for i, k in enumerate(held)]
+        return [r[0] for r in results], [r[1] for r in results], [r[2] for r in results]
+
+    def _held(self):
+        x1m = self.inp["eta_meas"]
+        e1 = x1m - self.inp["x_d"]
+        return x1m, e1
+
+    def initialize(self, t):
+        """D5: x2c(0) = alpha_c(0); W_hat(0) = 0, Xi_hat(0) = 0 (D6)."""
+        check_finite_inputs(self, [p.name for p in self.INPUTS])
+        x1m, e1 = self._held()
+        held = self._prepare(e1.tolist(), x1m.tolist(), self.inp["x_d_dot"].tolist())
+        self.x2c, _, _ = self._alpha_all(t, held)
+
+    def evaluate(self, t):
+        p = self.p
+        x1m, e1 = self._held()
+        x1h, x2h = self.inp["x1_hat"], self.inp["x2_hat"]
+        held = self._prepare(e1.tolist(), x1m.tolist(), self.inp["x_d_dot"].tolist())
+        alphas, Cs, margins = self._alpha_all(t, held)
+        x2c = np.array(self.x2c)
+        x2c_dot = (np.array(alphas) - x2c) / p["theta"]
+        e2 = x2h - x2c
+        phi = self.network.phi(x2h + self._T1 * x1h)
+        F_hat = self.W_hat @ phi
+        v = (self._T1 * self._T1 * x1m + self._T1 * x2h + self._ff * x2c_dot - F_hat - np.array(Cs)
+             - p["b3"] * e2 - self.Xi_hat * np.tanh(e2 / p["rho_b"]) + self.extra_feedback(e2))
+        u = self.vehicle.E_pinv_times(x1m, v)
+        if not math.isfinite(float(u.sum())):
+            check_finite_inputs(self, [q.name for q in self.INPUTS])
+            raise ValueError(f"{self.name}: u is not finite at t = {t} s with finite inputs: v = {v.tolist()}")
+        out = self.out
+        out["u"][:] = u
+        out["F_hat"][:] = F_hat
+        out["e1"][:] = e1
+        out["rho_minus_z"][:] = margins
+        if min(margins) <= 0.0 and t != self._last_counted_t:
+            self.violations += 1
+            self._last_counted_t = t
+        out["barrier_violations"][0] = self.violations
+        out["W_hat_norm"][0] = math.sqrt(float(np.vdot(self.W_hat, self.W_hat)))
+        out["Xi_hat"][0] = self.Xi_hat
+        out["max_phi"][0] = float(phi.max())
+
+    def advance(self, t, h):
+        p = self.p
+        x1m, e1 = self._held()
+        x1h, x2h = self.inp["x1_hat"], self.inp["x2_hat"]
+        phi = self.network.phi(x2h + self._T1 * x1h)  # constant over the step: its inputs are held
+        held = self._prepare(e1.tolist(), x1m.tolist(), self.inp["x_d_dot"].tolist())
+        x2hl = x2h.tolist()
+        n, hs = substeps(h, p["substep"])
+        inv_theta = 1.0 / p["theta"]
+        Gamma1, beta1, Gamma2, beta2, rho_b = p["Gamma1"], p["beta1"], p["Gamma2"], p["beta2"], p["rho_b"]
+        decay_factor, _ = rk4_linear_factors(beta1, hs)  # RK4 of dc/dt = -beta1 c over one sub-step
+        g = [0.0] * 6  # W_hat = c W_hat(t) + g Phi^T over the step (module docstring)
+        c = 1.0
+        half = 0.5 * hs
+        for k in range(n):
+            ts = t + k * hs
+            a_start, _, _ = self._alpha_all(ts, held)
+            a_mid, _, _ = self._alpha_all(ts + half, held)
+            a_end, _, _ = self._alpha_all(ts + hs, held)
+            r1 = r2 = r3 = r4 = 0.0  # stage values of sum_i e2_i tanh(e2_i / rho_b), for Xi_hat
+            for i in range(6):
+                x2c, x2h_i, gi = self.x2c[i], x2hl[i], g[i]
+                # RK4 stages of dx2c/dt = (alpha_c(t) - x2c)/theta; e2 = x2_hat - x2c at each stage
+                k1 = (a_start[i] - x2c) * inv_theta
+                y2 = x2c + half * k1
+                k2 = (a_mid[i] - y2) * inv_theta
+                y3 = x2c + half * k2
+                k3 = (a_mid[i] - y3) * inv_theta
+                y4 = x2c + hs * k3
+                k4 = (a_end[i] - y4) * inv_theta
+                self.x2c[i] = x2c + hs / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
+                e1s, e2s, e3s, e4s = x2h_i - x2c, x2h_i - y2, x2h_i - y3, x2h_i - y4
+                g[i], _ = rk4_forced_decay(gi, beta1, Gamma1 * e1s, Gamma1 * e2s, Gamma1 * e3s, Gamma1 * e4s, hs)
+                r1 += e1s * math.tanh(e1s / rho_b)
+                r2 += e2s * math.tanh(e2s / rho_b)
+                r3 += e3s * math.tanh(e3s / rho_b)
+                r4 += e4s * math.tanh(e4s / rho_b)
+            self.Xi_hat, _ = rk4_forced_decay(self.Xi_hat, beta2, Gamma2 * r1, Gamma2 * r2, Gamma2 * r3, Gamma2 * r4, hs)
+            c *= decay_factor
+        self.W_hat *= c
+        self.W_hat += np.outer(g, phi)
+        if not (math.isfinite(self.Xi_hat) and all(math.isfinite(x) for x in self.x2c)):
+            raise ValueError(f"{self.name}: controller state became non-finite over [{t}, {t + h}] s")

@@ -1,0 +1,56 @@
+"""The observer-based backstepping controller the paper compares with, eq. (54)-(55) (spec 7.1).
+
+    alpha_c = -T1 eta_meas + x_d_dot - b1 e1 - b2 sig(e1, bs_gamma1)                 (54)
+    v = T1^2 eta_meas + T1 x2_hat + dx2c/dt - W_hat Phi - b3 e2 - b4 sig(e2, bs_gamma2)
+        - Xi_hat tanh(e2/rho_b)                                                     (55), D9, D8
+    u = E(eta_meas)^+ v
+
+D9: (55)'s "-b3 e2 b4 [e2]^gamma2" is read as -b3 e2 - b4 sig(e2, gamma2). D8 applies as in the
+proposed controller (``ff_sign``). W_hat and Xi_hat follow (38) with the same constants, driven by
+this controller's own e2 (typo 36). It is used with the same Nussbaum observer (and shares its
+network with it, D3). Defaults are the paper's: T1 = 2.5, b1 = 3, b2 = 1, b3 = 2, b4 = 2,
+gamma1 = gamma2 = 1/3 (named ``bs_gamma1``, ``bs_gamma2``), theta = 0.2, rho_b = 2.
+
+The outputs are those of the proposed controller; ``rho_minus_z`` and ``barrier_violations`` are
+diagnostics with the same performance function (this law does not use it).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from cosim.slave import Parameter
+
+from ._backstepping_family import FilteredBacksteppingSlave
+
+
+class BacksteppingController(FilteredBacksteppingSlave):
+    """Observer-based backstepping (54)-(55) with the corrected filter sign (D8)."""
+
+    PARAMETERS = [
+        *FilteredBacksteppingSlave.common_parameters(0.2, "tanh width rho_b in the robust term (55); paper 2"),
+        Parameter("b1", 3.0, unit="1/s", description="linear gain b1 of alpha_c (54); paper 3"),
+        Parameter("b2", 1.0, description="gain b2 of sig(e1, bs_gamma1) in alpha_c (54); paper 1"),
+        Parameter("b4", 2.0, description="gain b4 of sig(e2, bs_gamma2) in v (55), D9; paper 2"),
+        Parameter("bs_gamma1", 1.0 / 3.0, description="exponent of sig(e1, .) in alpha_c (54); paper 1/3"),
+        Parameter("bs_gamma2", 1.0 / 3.0, description="exponent of sig(e2, .) in v (55); paper 1/3"),
+    ]
+
+    def check_parameters(self):
+        for name in ("bs_gamma1", "bs_gamma2"):
+            if not self.p[name] > 0:
+                raise ValueError(f"{self.name}: parameter {name!r} = {self.p[name]!r} must be > 0")
+
+    def prepare_dof(self, i, e1, x1m, xdd):
+        """(alpha_c of (54), z) of DOF i: alpha_c is constant over a step (no time dependence)."""
+        p = self.p
+        sgn = 1.0 if e1 > 0.0 else (-1.0 if e1 < 0.0 else 0.0)
+        alpha = -self._T1[i] * x1m + xdd - p["b1"] * e1 - p["b2"] * sgn * abs(e1) ** p["bs_gamma1"]
+        excess = max(abs(e1) - self._band[i][3], 0.0)
+        return alpha, excess ** 3 / 6.0
+
+    def alpha_dof(self, held, rho, rho_dot):
+        alpha, z = held
+        return alpha, 0.0, rho - z  # rho - z: diagnostic only, (54) has no barrier
+
+    def extra_feedback(self, e2):
+        return -self.p["b4"] * np.sign(e2) * np.abs(e2) ** self.p["bs_gamma2"]

@@ -1,0 +1,128 @@
+"""The conventional region tracking controller the paper compares with, eq. (56) (spec 7.2).
+
+    e1  = eta_meas - x_d
+    gF  = kappa max(0, (e1^2 - r^2)/2) e1        (= (dFp/de1)^T, element-wise)            (56)
+    v_s = J(eta_meas)^-1 (x_d_dot - alpha_v gF)                                            (56)
+    dv_sf/dt = (v_s - v_sf)/theta_v,  v_s_dot ~ (v_s - v_sf)/theta_v,  v_sf(0) = v_s(0)    D12
+    v_tilde = nu_hat - v_s
+    tau = -Wc Phi(nu_hat) + M v_s_dot - K_d v_tilde - k_s sign(v_tilde) - J(eta_meas)^T K_p gF   (56), D10
+    u   = B^+ tau
+    dWc/dt = Gamma1 v_tilde Phi(nu_hat)^T - beta1 Wc,  Wc(0) = 0                           D11
+    F_hat = J(eta_meas) M^-1 Wc Phi(nu_hat)   (for the high-gain observer (57), D11)
+
+Decisions: D10 (+M v_s_dot: the paper's minus sign is wrong), D11 (own body-force network Wc with
+input nu_hat, i.e. Phi(0, v_hat)), D12 (dirty derivative for v_s_dot, theta_v = 0.05 s).
+
+D13 -- PROPOSED GAINS, NOT THE PAPER'S (the paper gives none of M, K_d, K_p, k_s, kappa, alpha_v,
+r_i): r = 0.1, kappa = 10, alpha_v = 1, K_d = 2 diag(M), K_p = 1 diag(M), k_s = 1, theta_v = 0.05 s.
+A "NO" in the region test is a consequence of these proposals; report them next to it.
+
+Integration: with the inputs held, v_s, v_tilde and Phi are constant over a communication step,
+so each state obeys y' = a - rate y with a held; RK4 of that is y+ = R y + h S a exactly
+(:func:`controllers.rbf.rk4_linear_factors`), applied per sub-step of min(substep, h).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cosim.slave import Input, Output, Parameter, PythonSlave
+
+from ._common import check_finite_inputs, load_model_of, require_positive, substep_parameter, substeps, vehicle_parameters
+from .rbf import RBFNetwork, rk4_linear_factors
+from .vehicle import J_apply, J_inv_apply, J_transpose_apply
+
+
+class ConventionalRegionController(PythonSlave):
+    """Conventional region tracking (56) with the spec's PROPOSED gains (D13), see the module docstring."""
+
+    INPUTS = [Input("eta_meas", 6, "m, rad", "measured pose"),
+              Input("nu_hat", 6, "m/s, rad/s", "body velocity estimate from the high-gain observer"),
+              Input("x_d", 6, "m, rad", "desired pose"),
+              Input("x_d_dot", 6, "m/s, rad/s", "desired pose rate")]
+    OUTPUTS = [Output("u", 8, "N", "thruster forces B^+ tau"),
+               Output("F_hat", 6, "m/s^2, rad/s^2", "J(eta_meas) M^-1 Wc Phi(nu_hat), for the high-gain observer (D11)"),
+               Output("e1", 6, "m, rad", "tracking error eta_meas - x_d"),
+               Output("W_hat_norm", 1, "N", "Frobenius norm of Wc")]
+    PARAMETERS = [
+        *vehicle_parameters(),
+        Parameter("r", 0.1, 6, "m, rad", "PROPOSAL (D13), not in the paper: inner region radius r_i of fp_i = (e^2 - r^2)/2"),
+        Parameter("kappa", 10.0, 6, "1/m^2", "PROPOSAL (D13), not in the paper: potential gain kappa_i"),
+        Parameter("alpha_v", 1.0, unit="1/s", description="PROPOSAL (D13), not in the paper: position-loop gain alpha_v"),
+        Parameter("kd_over_m", 2.0, unit="1/s", description="PROPOSAL (D13), not in the paper: K_d = kd_over_m diag(M)"),
+        Parameter("kp_over_m", 1.0, unit="1/s^2", description="PROPOSAL (D13), not in the paper: K_p = kp_over_m diag(M)"),
+        Parameter("k_s", 1.0, unit="N, N m", description="PROPOSAL (D13), not in the paper: switching gain k_s"),
+        Parameter("theta_v", 0.05, unit="s", description="PROPOSAL (D12/D13): dirty-derivative time constant for v_s_dot"),
+        Parameter("Gamma1", 0.5, description="network adaptation gain Gamma1 (38 with v_tilde, D11); paper 0.5"),
+        Parameter("beta1", 0.6, unit="1/s", description="network leakage beta1; paper 0.6"),
+        Parameter("sigma", 0.1, unit="m/s", description="RBF width sigma (35); paper 0.1"),
+        substep_parameter(),
+    ]
+    FEEDTHROUGH = {"u": ["eta_meas", "nu_hat", "x_d", "x_d_dot"],
+                   "F_hat": ["eta_meas", "nu_hat"],
+                   "e1": ["eta_meas", "x_d"]}
+
+    def setup(self, start_time):
+        p = self.p
+        require_positive(self, "theta_v", "sigma", "substep")
+        for name in ("r", "kappa", "alpha_v", "kd_over_m", "kp_over_m", "k_s", "Gamma1", "beta1"):
+            if not np.all(np.asarray(p[name]) >= 0):
+                raise ValueError(f"{self.name}: parameter {name!r} = {p[name]!r} must be >= 0")
+        self.vehicle = load_model_of(self)
+        if self.vehicle.n_thrusters != self.ports["u"].size:
+            raise ValueError(f"{self.name}: the vehicle file has {self.vehicle.n_thrusters} thrusters, output u has "
+                             f"{self.ports['u'].size}")
+        self.network = RBFNetwork(p["sigma"])
+        diag_M = np.diag(self.vehicle.M).copy()
+        self.K_d = p["kd_over_m"] * diag_M
+        self.K_p = p["kp_over_m"] * diag_M
+        self.v_sf = np.zeros(6)
+        self.W_c = np.zeros((6, self.network.size))
+
+    def _potential_gradient(self, e1):
+        """gF = kappa max(0, (e1^2 - r^2)/2) e1 (m, element-wise)."""
+        return self.p["kappa"] * np.maximum(0.0, 0.5 * (e1 * e1 - self.p["r"] ** 2)) * e1
+
+    def _reference_velocity(self):
+        """(e1, gF, v_s) from the held inputs: v_s = J^-1 (x_d_dot - alpha_v gF) (body frame)."""
+        x1m = self.inp["eta_meas"]
+        e1 = x1m - self.inp["x_d"]
+        gF = self._potential_gradient(e1)
+        return e1, gF, J_inv_apply(x1m, self.inp["x_d_dot"] - self.p["alpha_v"] * gF)
+
+    def initialize(self, t):
+        """D12: v_sf(0) = v_s(0) (no derivative kick); Wc(0) = 0."""
+        check_finite_inputs(self, [q.name for q in self.INPUTS])
+        _, _, self.v_sf = self._reference_velocity()
+
+    def evaluate(self, t):
+        p = self.p
+        x1m, nu_hat = self.inp["eta_meas"], self.inp["nu_hat"]
+        e1, gF, v_s = self._reference_velocity()
+        v_s_dot = (v_s - self.v_sf) / p["theta_v"]
+        v_tilde = nu_hat - v_s
+        body_force = self.W_c @ self.network.phi(nu_hat)
+        tau = (-body_force + self.vehicle.M @ v_s_dot - self.K_d * v_tilde - p["k_s"] * np.sign(v_tilde)
+               - J_transpose_apply(x1m, self.K_p * gF))
+        u = self.vehicle.B_pinv @ tau
+        if not math.isfinite(float(u.sum())):
+            check_finite_inputs(self, [q.name for q in self.INPUTS])
+            raise ValueError(f"{self.name}: u is not finite at t = {t} s with finite inputs: tau = {tau.tolist()}")
+        self.out["u"][:] = u
+        self.out["F_hat"][:] = J_apply(x1m, self.vehicle.M_inv @ body_force)
+        self.out["e1"][:] = e1
+        self.out["W_hat_norm"][0] = math.sqrt(float(np.vdot(self.W_c, self.W_c)))
+
+    def advance(self, t, h):
+        p = self.p
+        _, _, v_s = self._reference_velocity()
+        v_tilde = self.inp["nu_hat"] - v_s
+        phi = self.network.phi(self.inp["nu_hat"])
+        n, hs = substeps(h, p["substep"])
+        R_v, S_v = rk4_linear_factors(1.0 / p["theta_v"], hs)  # dv_sf/dt = v_s/theta_v - v_sf/theta_v
+        R_w, S_w = rk4_linear_factors(p["beta1"], hs)          # dWc/dt = Gamma1 v_tilde Phi^T - beta1 Wc
+        for _ in range(n):
+            self.v_sf = R_v * self.v_sf + (hs * S_v / p["theta_v"]) * v_s
+            self.W_c *= R_w
+            self.W_c += np.outer((hs * S_w * p["Gamma1"]) * v_tilde, phi)

@@ -1,0 +1,197 @@
+"""The Nussbaum-type state observer of the paper, eq. (7), (9), (10) (spec section 4).
+
+It estimates x2 = eta_dot - T1 eta from the measured pose alone. Per DOF (all element-wise,
+every matrix gain of the paper is a scalar times I6, here one value per DOF):
+
+    Delta1 = eta_meas - x1_hat
+    xi1 = k4 q1,   xi2 = k6 (Delta1 + q2)                                         (10), typo 8
+    N(xi) = xi^2 cos(xi),   p(t) = p0 + tanh(t / p_tau)       (p1 = p2 = 0.1 + tanh(t/30)), typo 5
+    f1 = k0 q1 + k1 sig(Delta1, g1) + k2 Delta1 + k3 sig(Delta1, g2) - p(t) (a1 N(xi1) - 1)     (9)
+    f2 = (T1^2 + 1) P1/P2 sig(Delta1, alpha) + k5 sign(Delta1) - p(t) (a2 N(xi2) - 1)           (9)
+    dx1_hat/dt = T1 x1_hat + x2_hat + L1 Delta1 + f1                                            (7)
+    dx2_hat/dt = -T1^2 x1_hat - T1 x2_hat + F_hat + E(eta_meas) u + L2 Delta1 + f2              (7)
+    dq1/dt = sig(Delta1, alpha),   dq2/dt = (L1 - T1) Delta1 + f1
+
+sig(x, p) = sign(x)|x|^p. The observer's gamma1, gamma2 are ``obs_gamma1``, ``obs_gamma2``
+(not the backstepping controller's).
+
+Decisions:
+* D2: at the first communication point, x1_hat = eta_meas(t0) (so Delta1(0) = 0 and xi2(0) = 0,
+  as Lemma 1 needs), x2_hat = -T1 eta_meas(t0) (velocity estimate 0), q1 = q2 = 0.
+* D1: E(eta_meas) = J(eta_meas) M^-1 B with M, B from the vehicle file (``vehicle``, ``model``).
+* D3: F_hat is the controller's network output W_hat Phi(x2_hat + T1 x1_hat) (eta-acceleration
+  units, m/s^2 and rad/s^2), one network shared by controller and observer; ``share_W = false``
+  ignores it (ablation: F_hat = 0).
+* Co-simulation consequence of D3 with the network in the controller: F_hat is an input, so it is
+  held over the communication step like u (section 1), i.e. the network output is sampled at
+  t_k; the controller's W_hat moves little over 1 ms (beta1 = 0.6 1/s, Gamma1 = 0.5).
+* u is the applied thrust (N) held over the step: E(eta_meas) u + F_hat is computed once per
+  step. Only p(t) varies inside the step.
+
+Integration: classical RK4 at step min(substep, h) (h split into equal sub-steps), inputs held.
+
+Outputs: x1_hat, x2_hat (x-coordinates), eta_dot_hat = x2_hat + T1 x1_hat (the velocity
+estimate, NED/Euler rates), nu_hat = J(eta_meas)^-1 eta_dot_hat (body frame; this uses the
+measured pose, as the spec's v_hat = J(x1m)^-1 x2_hat does, so it is declared feedthrough
+from eta_meas), xi_1, xi_2 and delta_1 (diagnostics; xi_2 and delta_1 use eta_meas too).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cosim.slave import Input, Output, Parameter, PythonSlave
+
+from ._common import (check_finite_inputs, load_model_of, require_positive, substep_parameter, substeps,
+                      vehicle_parameters)
+from .vehicle import J_inv_apply
+
+
+class NussbaumObserver(PythonSlave):
+    """Nussbaum state observer (7), (9), (10) as a co-simulation slave (see the module docstring)."""
+
+    INPUTS = [Input("eta_meas", 6, "m, rad", "measured pose [x, y, z, phi, theta, psi]"),
+              Input("u", 8, "N", "applied thruster forces (the same u the plant receives)"),
+              Input("F_hat", 6, "m/s^2, rad/s^2", "shared network output W_hat Phi from the controller (D3)")]
+    OUTPUTS = [Output("x1_hat", 6, "m, rad", "estimate of x1 = eta"),
+               Output("x2_hat", 6, "m/s, rad/s", "estimate of x2 = eta_dot - T1 eta"),
+               Output("eta_dot_hat", 6, "m/s, rad/s", "velocity estimate x2_hat + T1 x1_hat (eta frame)"),
+               Output("nu_hat", 6, "m/s, rad/s", "body velocity estimate J(eta_meas)^-1 eta_dot_hat"),
+               Output("xi_1", 6, "", "Nussbaum argument xi1 = k4 q1 (10)"),
+               Output("xi_2", 6, "", "Nussbaum argument xi2 = k6 (Delta1 + q2) (10)"),
+               Output("delta_1", 6, "m, rad", "output estimation error Delta1 = eta_meas - x1_hat")]
+    PARAMETERS = [
+        *vehicle_parameters(),
+        Parameter("T1", 2.5, 6, "1/s", "coordinate transform gain T1 (3); paper 2.5 I"),
+        Parameter("L1", 4.365, 6, "1/s", "observer gain L1 (7); paper 4.365 I"),
+        Parameter("L2", -5.25, 6, "1/s^2", "observer gain L2 (7); paper -5.25 I = (1 - T1^2) I, not a typo (spec item 12)"),
+        Parameter("P1", 0.0641, 6, "", "LMI matrix P1 (enters f2 as P1/P2); paper 0.0641 I"),
+        Parameter("P2", 0.0641, 6, "", "LMI matrix P2; paper 0.0641 I"),
+        Parameter("alpha", 0.5, description="exponent alpha in (0, 1) of sig(Delta1, alpha) (9), (10); paper 0.5"),
+        Parameter("obs_gamma1", 1.0 / 3.0, description="observer exponent gamma1 in (0, 1) (9); paper 1/3"),
+        Parameter("obs_gamma2", 1.5, description="observer exponent gamma2 > 1 (9); paper 1.5"),
+        Parameter("k0", 10.0, description="gain of the integral of sig(Delta1, alpha) in f1 (9); paper 10"),
+        Parameter("k1", 1.0, description="gain of sig(Delta1, gamma1) in f1 (9); paper 1"),
+        Parameter("k2", 10.0, description="linear gain in f1 (9); paper 10"),
+        Parameter("k3", 1.0, description="gain of sig(Delta1, gamma2) in f1 (9); paper 1"),
+        Parameter("k4", 10.0, description="xi1 = k4 q1 (10); paper 10"),
+        Parameter("k5", 0.5, description="gain of sign(Delta1) in f2 (9); paper 0.5"),
+        Parameter("k6", 10.0, description="xi2 = k6 (Delta1 + q2) (10); paper 10"),
+        Parameter("a1", 0.1, description="Nussbaum weight a1 (9); paper 0.1"),
+        Parameter("a2", 0.1, description="Nussbaum weight a2 (9); paper 0.1"),
+        Parameter("p0", 0.1, description="p1(t) = p2(t) = p0 + tanh(t/p_tau) (9); paper 0.1"),
+        Parameter("p_tau", 30.0, unit="s", description="time constant of tanh in p1(t), p2(t); paper 30 s"),
+        Parameter("share_W", True, description="use the controller's network output F_hat (D3); false: F_hat = 0 (ablation)"),
+        substep_parameter(),
+    ]
+    FEEDTHROUGH = {"nu_hat": ["eta_meas"], "xi_2": ["eta_meas"], "delta_1": ["eta_meas"]}
+
+    def setup(self, start_time):
+        p = self.p
+        require_positive(self, "P1", "P2", "k4", "k6", "p_tau", "substep")
+        for name, lo, hi in (("alpha", 0.0, 1.0), ("obs_gamma1", 0.0, 1.0)):
+            if not lo < p[name] < hi:
+                raise ValueError(f"{self.name}: parameter {name!r} = {p[name]!r} must lie in ({lo}, {hi}) (paper (9))")
+        if not p["obs_gamma2"] > 1.0:
+            raise ValueError(f"{self.name}: parameter 'obs_gamma2' = {p['obs_gamma2']!r} must be > 1 (paper (9))")
+        self.vehicle = load_model_of(self)
+        if self.vehicle.n_thrusters != self.ports["u"].size:
+            raise ValueError(f"{self.name}: the vehicle file has {self.vehicle.n_thrusters} thrusters, input u has "
+                             f"{self.ports['u'].size}")
+        self._T1 = np.array(p["T1"])
+        # per-DOF gain tuples for the scalar hot path; (T1^2 + I) P1 P2^-1 = 7.25 I with the paper's values (typo 6)
+        self._dof_gains = [
+            (float(p["T1"][i]), float(p["L1"][i]), float(p["L2"][i]),
+             float((p["T1"][i] ** 2 + 1.0) * p["P1"][i] / p["P2"][i]))
+            for i in range(6)]
+        self._shared = (p["alpha"], p["obs_gamma1"], p["obs_gamma2"], p["k0"], p["k1"], p["k2"], p["k3"],
+                        p["k4"], p["k5"], p["k6"], p["a1"], p["a2"])
+        self.state = [[0.0, 0.0, 0.0, 0.0] for _ in range(6)]  # per DOF: x1_hat, x2_hat, q1, q2
+
+    def initialize(self, t):
+        """D2: x1_hat = eta_meas(t0), x2_hat = -T1 eta_meas(t0), q1 = q2 = 0."""
+        check_finite_inputs(self, ["eta_meas"])
+        for i, m in enumerate(self.inp["eta_meas"].tolist()):
+            self.state[i] = [m, -self._dof_gains[i][0] * m, 0.0, 0.0]
+
+    def nussbaum_gain(self, t: float) -> float:
+        """p1(t) = p2(t) = p0 + tanh(t / p_tau) (paper Sec. 4; typo 5: not the LMI's P1, P2)."""
+        return self.p["p0"] + math.tanh(t / self.p["p_tau"])
+
+    def evaluate(self, t):
+        Y = np.array(self.state).T  # rows x1_hat, x2_hat, q1, q2
+        x1h, x2h, q1, q2 = Y
+        x1m = self.inp["eta_meas"]
+        out = self.out
+        out["x1_hat"][:] = x1h
+        out["x2_hat"][:] = x2h
+        eta_dot_hat = x2h + self._T1 * x1h
+        out["eta_dot_hat"][:] = eta_dot_hat
+        out["nu_hat"][:] = J_inv_apply(x1m, eta_dot_hat)
+        out["xi_1"][:] = self.p["k4"] * q1
+        d1 = x1m - x1h
+        out["delta_1"][:] = d1
+        out["xi_2"][:] = self.p["k6"] * (d1 + q2)
+
+    def advance(self, t, h):
+        x1m = self.inp["eta_meas"].tolist()
+        drive = self.vehicle.E_times(self.inp["eta_meas"], self.inp["u"])  # E(eta_meas) u, held over the step
+        if self.p["share_W"]:
+            drive += self.inp["F_hat"]
+        drive = drive.tolist()
+        n, hs = substeps(h, self.p["substep"])
+        shared = self._shared
+        for k in range(n):
+            ts = t + k * hs
+            p_stage = (self.nussbaum_gain(ts), self.nussbaum_gain(ts + 0.5 * hs), self.nussbaum_gain(ts + hs))
+            for i in range(6):
+                self.state[i] = observer_dof_rk4(self.state[i], x1m[i], drive[i], p_stage, hs,
+                                                 self._dof_gains[i], shared)
+        if not all(math.isfinite(v) for row in self.state for v in row):
+            check_finite_inputs(self, ["eta_meas", "u", "F_hat"])
+            raise ValueError(f"{self.name}: observer state became non-finite over [{t}, {t + h}] s "
+                             f"with finite inputs (step {h} s, sub-step {hs} s)")
+
+
+def observer_dof_rates(x1h, x2h, q1, q2, x1m, drive, pt, dof_gains, shared):
+    """d/dt (x1_hat, x2_hat, q1, q2) of one DOF, (7), (9), (10); drive = F_hat + (E u)_i, pt = p(t)."""
+    T1, L1, L2, f2_gain = dof_gains
+    alpha, g1, g2, k0, k1, k2, k3, k4, k5, k6, a1, a2 = shared
+    d1 = x1m - x1h
+    mag = abs(d1)
+    sgn = 1.0 if d1 > 0.0 else (-1.0 if d1 < 0.0 else 0.0)
+    sig_alpha = sgn * mag ** alpha
+    xi1 = k4 * q1
+    xi2 = k6 * (d1 + q2)
+    f1 = (k0 * q1 + k1 * sgn * mag ** g1 + k2 * d1 + k3 * sgn * mag ** g2
+          - pt * (a1 * xi1 * xi1 * math.cos(xi1) - 1.0))
+    f2 = f2_gain * sig_alpha + k5 * sgn - pt * (a2 * xi2 * xi2 * math.cos(xi2) - 1.0)
+    return (T1 * x1h + x2h + L1 * d1 + f1,
+            drive + L2 * d1 + f2 - T1 * T1 * x1h - T1 * x2h,
+            sig_alpha,
+            (L1 - T1) * d1 + f1)
+
+
+def observer_dof_rk4(y, x1m, drive, p_stage, hs, dof_gains, shared):
+    """One classical RK4 step hs of one DOF's [x1_hat, x2_hat, q1, q2], inputs held.
+
+    p_stage = (p(t), p(t + hs/2), p(t + hs)): the only time-varying quantity inside the step.
+    Per DOF the observer is decoupled once eta_meas, u and F_hat are held, so scalar code is exact
+    and several times cheaper than numpy on 6-vectors.
+    """
+    a, b, c, d = y
+    p0, p_mid, p1 = p_stage
+    ha = 0.5 * hs
+    r1 = observer_dof_rates(a, b, c, d, x1m, drive, p0, dof_gains, shared)
+    r2 = observer_dof_rates(a + ha * r1[0], b + ha * r1[1], c + ha * r1[2], d + ha * r1[3],
+                            x1m, drive, p_mid, dof_gains, shared)
+    r3 = observer_dof_rates(a + ha * r2[0], b + ha * r2[1], c + ha * r2[2], d + ha * r2[3],
+                            x1m, drive, p_mid, dof_gains, shared)
+    r4 = observer_dof_rates(a + hs * r3[0], b + hs * r3[1], c + hs * r3[2], d + hs * r3[3],
+                            x1m, drive, p1, dof_gains, shared)
+    w = hs / 6.0
+    return [a + w * (r1[0] + 2.0 * (r2[0] + r3[0]) + r4[0]),
+            b + w * (r1[1] + 2.0 * (r2[1] + r3[1]) + r4[1]),
+            c + w * (r1[2] + 2.0 * (r2[2] + r3[2]) + r4[2]),
+            d + w * (r1[3] + 2.0 * (r2[3] + r3[3]) + r4[3])]

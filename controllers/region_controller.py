@@ -1,0 +1,57 @@
+"""The proposed region tracking controller of the paper, eq. (25)-(29), (36)-(38) (spec section 6).
+
+Per DOF i (D7: every rho-dependent factor is the DOF's own scalar):
+
+    H1 = h, H2 = h^2/2, z = H3 = h^3/6,  h = max(|e1| - eps1, 0)                 (25)
+    g = rho(t) - z (guarded: max(g, 1e-9 rho), spec 6.4),   C = H2 sign(e1) / g    (37), typo 21
+    alpha_c = -(1/3)(b1 - rho_dot/rho) H1 sign(e1) + x_d_dot - T1 eta_meas
+              - (1/3) b2 H1 sign(e1) (z/g)^l1 - C                                    (29), typos 18, 19
+    v = T1^2 eta_meas + T1 x2_hat + dx2c/dt - W_hat Phi - C - b3 e2 - Xi_hat tanh(e2/rho_b)   (37), D8
+    u = E(eta_meas)^+ v                                                              (37), D1
+
+The command filter, the adaptive laws (38), the D8 sign switch ``ff_sign``, the barrier guard
+and the integration are in :mod:`controllers._backstepping_family`. Defaults are the paper's:
+eps1 = 0.1, rho_0 = 2, rho_inf = 0.3, mu_rho = 0.1, b1 = b2 = 0.5, theta = 0.1, l1 = 1/3, b3 = 2,
+rho_b = 2, Gamma1 = 0.5, beta1 = 0.6, Gamma2 = 0.1, beta2 = 0.05.
+"""
+from __future__ import annotations
+
+from cosim.slave import Parameter
+
+from ._backstepping_family import GUARD, FilteredBacksteppingSlave
+
+
+class RegionTrackingController(FilteredBacksteppingSlave):
+    """Proposed region tracking controller (37) with the corrected filter sign (D8)."""
+
+    PARAMETERS = [
+        *FilteredBacksteppingSlave.common_parameters(0.1, "tanh width rho_b in the robust term of u1 (37); paper 2"),
+        Parameter("b1", 0.5, unit="1/s", description="gain b1 of the H1 term of alpha_c (29); paper 0.5"),
+        Parameter("b2", 0.5, unit="1/s", description="gain b2 of the barrier-ratio term of alpha_c (29); paper 0.5"),
+        Parameter("l1", 1.0 / 3.0, description="exponent l1 of (z/(rho - z)) in alpha_c (29); paper 1/3"),
+    ]
+
+    def check_parameters(self):
+        if not self.p["l1"] > 0:
+            raise ValueError(f"{self.name}: parameter 'l1' = {self.p['l1']!r} must be > 0 (29)")
+
+    def prepare_dof(self, i, e1, x1m, xdd):
+        """(H1 sign(e1), H2 sign(e1), z, x_d_dot - T1 eta_meas) of DOF i, constant over a step."""
+        eps1 = self._band[i][3]
+        base = xdd - self._T1[i] * x1m
+        if abs(e1) <= eps1:
+            return 0.0, 0.0, 0.0, base
+        sgn = 1.0 if e1 > 0.0 else -1.0
+        excess = abs(e1) - eps1  # H1; H2 = excess^2/2 and z = H3 = excess^3/6, as H_n() (inlined: hot path)
+        return excess * sgn, 0.5 * excess * excess * sgn, excess * excess * excess / 6.0, base
+
+    def alpha_dof(self, held, rho, rho_dot):
+        H1s, H2s, z, base = held
+        margin = rho - z
+        if z == 0.0:  # inside the dead zone |e1| <= eps1: no position feedback (spec 6.4)
+            return base, 0.0, margin
+        p = self.p
+        g = max(margin, GUARD * rho)  # barrier guard (6.4): never divide by rho - z <= 0
+        C = H2s / g
+        alpha = base - (p["b1"] - rho_dot / rho) * H1s / 3.0 - p["b2"] * H1s * (z / g) ** p["l1"] / 3.0 - C
+        return alpha, C, margin

@@ -1,0 +1,242 @@
+"""The vehicle quantities the controllers and observers are allowed to know (D1).
+
+The paper assumes the inertia ``M`` (rigid body plus added mass, body frame) and the thruster
+matrix ``B`` known; everything else in the dynamics is left to the RBF network and the robust
+terms. This module builds, from the project's vehicle file (``fmu_plant/rexrov.json``, written
+from ``plant.md``, independently of the plant's C code):
+
+* ``M = M_RB + M_A`` with ``M_RB = [[m I3, -m S(r_g)], [m S(r_g), I_b]]``           (kg, kg m, kg m^2)
+* ``B`` (6 x n, ``tau = B u``, u in N) and ``B^+ = B^T (B B^T)^-1``                (D1)
+* ``J(eta) = blockdiag(R(Theta), T(Theta))`` (Fossen 2011, eq. 2.18 and 2.29)
+* ``E(eta) = J(eta) M^-1 B`` (6 x n, maps thrust in N to eta-acceleration)          (D1, paper eq. 4)
+* ``E(eta)^+ = B^+ M J(eta)^-1`` (n x 6), the exact Moore-Penrose inverse, ``E E^+ = I6`` (D1)
+
+``model = "truth"`` uses the file's full M_A; ``model = "nominal"`` replaces M_A by the rounded
+diagonal ``nominal_model_for_controllers.M_A_diag`` (for model-mismatch studies); M_RB and B
+are the same in both (the nominal set gives only added mass and damping).
+
+The hot-path helpers (:meth:`VehicleModel.E_times`, :meth:`VehicleModel.E_pinv_times`, ...)
+apply J or J^-1 with plain ``math.sin``/``math.cos`` on the three angles, because building a
+6x6 numpy matrix per call costs more than the arithmetic itself.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+MODELS = ("truth", "nominal")
+
+
+class VehicleFileError(ValueError):
+    """The vehicle file is missing, unreadable or lacks a needed, well-formed entry."""
+
+
+def skew(a) -> np.ndarray:
+    """S(a) with S(a) b = a x b."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
+    """R(Theta): body linear velocity -> NED velocity, ZYX Euler angles in rad (Fossen eq. 2.18)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return np.array([
+        [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
+        [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
+        [-st, ct * sf, ct * cf]])
+
+
+def _check_pitch(theta: float) -> float:
+    ct = math.cos(theta)
+    if abs(ct) < 1e-9:
+        raise ValueError(f"pitch theta = {theta!r} rad: J(eta) is singular at +-90 deg (T(Theta) has 1/cos(theta))")
+    return ct
+
+
+def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
+    """T(Theta): body angular rates -> Euler-angle rates (Fossen eq. 2.29); singular at theta = +-pi/2."""
+    ct = _check_pitch(theta)
+    cf, sf = math.cos(phi), math.sin(phi)
+    tt = math.tan(theta)
+    return np.array([[1.0, sf * tt, cf * tt], [0.0, cf, -sf], [0.0, sf / ct, cf / ct]])
+
+
+def J_matrix(eta) -> np.ndarray:
+    """J(eta) = blockdiag(R, T) (6 x 6); eta = [x, y, z, phi, theta, psi] in m and rad."""
+    phi, theta, psi = float(eta[3]), float(eta[4]), float(eta[5])
+    J = np.zeros((6, 6))
+    J[:3, :3] = rotation_matrix(phi, theta, psi)
+    J[3:, 3:] = euler_rate_matrix(phi, theta)
+    return J
+
+
+def J_inv_matrix(eta) -> np.ndarray:
+    """J(eta)^-1 = blockdiag(R^T, T^-1), T^-1 = [[1, 0, -s(th)], [0, c(ph), c(th)s(ph)], [0, -s(ph), c(th)c(ph)]]."""
+    phi, theta, psi = float(eta[3]), float(eta[4]), float(eta[5])
+    _check_pitch(theta)
+    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    Ji = np.zeros((6, 6))
+    Ji[:3, :3] = rotation_matrix(phi, theta, psi).T
+    Ji[3:, 3:] = [[1.0, 0.0, -st], [0.0, cf, ct * sf], [0.0, -sf, ct * cf]]
+    return Ji
+
+
+def J_apply(eta, vec) -> np.ndarray:
+    """J(eta) @ vec without building J (body velocity -> eta_dot; body accel. -> eta accel. part)."""
+    phi, theta, psi = eta[3], eta[4], eta[5]
+    ct = _check_pitch(theta)
+    cf, sf, st = math.cos(phi), math.sin(phi), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    a, b, c, p, q, r = vec.tolist()
+    return np.array([
+        cp * ct * a + (-sp * cf + cp * st * sf) * b + (sp * sf + cp * cf * st) * c,
+        sp * ct * a + (cp * cf + sf * st * sp) * b + (-cp * sf + st * sp * cf) * c,
+        -st * a + ct * sf * b + ct * cf * c,
+        p + (sf * q + cf * r) * st / ct,
+        cf * q - sf * r,
+        (sf * q + cf * r) / ct])
+
+
+def J_inv_apply(eta, vec) -> np.ndarray:
+    """J(eta)^-1 @ vec without building J^-1 (eta-frame -> body frame)."""
+    phi, theta, psi = eta[3], eta[4], eta[5]
+    _check_pitch(theta)
+    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    a, b, c, p, q, r = vec.tolist()
+    return np.array([
+        cp * ct * a + sp * ct * b - st * c,
+        (-sp * cf + cp * st * sf) * a + (cp * cf + sf * st * sp) * b + ct * sf * c,
+        (sp * sf + cp * cf * st) * a + (-cp * sf + st * sp * cf) * b + ct * cf * c,
+        p - st * r,
+        cf * q + ct * sf * r,
+        -sf * q + ct * cf * r])
+
+
+def J_transpose_apply(eta, vec) -> np.ndarray:
+    """J(eta)^T @ vec (eta-frame generalised force -> body-frame force), used by (56)."""
+    phi, theta, psi = eta[3], eta[4], eta[5]
+    ct = _check_pitch(theta)
+    cf, sf, st = math.cos(phi), math.sin(phi), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    a, b, c, p, q, r = vec.tolist()
+    return np.array([
+        cp * ct * a + sp * ct * b - st * c,
+        (-sp * cf + cp * st * sf) * a + (cp * cf + sf * st * sp) * b + ct * sf * c,
+        (sp * sf + cp * cf * st) * a + (-cp * sf + st * sp * cf) * b + ct * cf * c,
+        p,
+        sf * st / ct * p + cf * q + sf / ct * r,
+        cf * st / ct * p - sf * q + cf / ct * r])
+
+
+@dataclass(frozen=True)
+class VehicleModel:
+    """M, B and the derived constant matrices of one vehicle file and model choice (D1).
+
+    Attributes (SI units): ``M`` (6x6, kg / kg m / kg m^2), ``M_inv``, ``B`` (6 x n), ``B_pinv``
+    (n x 6), ``BpM = B^+ M`` (n x 6), ``MinvB = M^-1 B`` (6 x n), ``n_thrusters``,
+    ``source`` (the file read) and ``model`` ("truth" or "nominal").
+    """
+
+    M: np.ndarray
+    M_inv: np.ndarray
+    B: np.ndarray
+    B_pinv: np.ndarray
+    BpM: np.ndarray
+    MinvB: np.ndarray
+    n_thrusters: int
+    source: str
+    model: str
+
+    def J(self, eta) -> np.ndarray:
+        return J_matrix(eta)
+
+    def E(self, eta) -> np.ndarray:
+        """E(eta) = J(eta) M^-1 B (6 x n), paper (4) with D1."""
+        return J_matrix(eta) @ self.MinvB
+
+    def E_pinv(self, eta) -> np.ndarray:
+        """E(eta)^+ = B^+ M J(eta)^-1 (n x 6), D1."""
+        return self.BpM @ J_inv_matrix(eta)
+
+    def E_times(self, eta, u) -> np.ndarray:
+        """E(eta) u (eta-acceleration, m/s^2 and rad/s^2) for thrust u (N)."""
+        return J_apply(eta, self.MinvB @ u)
+
+    def E_pinv_times(self, eta, v) -> np.ndarray:
+        """E(eta)^+ v (thrust, N) for a commanded eta-acceleration v."""
+        return self.BpM @ J_inv_apply(eta, v)
+
+
+def _matrix(data: dict, key: str, shape, where: str) -> np.ndarray:
+    if key not in data:
+        raise VehicleFileError(f"{where}: missing entry {key!r}")
+    try:
+        arr = np.asarray(data[key], dtype=float)
+    except (TypeError, ValueError):
+        raise VehicleFileError(f"{where}: entry {key!r} is not numeric: {data[key]!r}") from None
+    if shape is not None and arr.shape != tuple(shape):
+        raise VehicleFileError(f"{where}: entry {key!r} has shape {arr.shape}, expected {tuple(shape)}")
+    if not np.all(np.isfinite(arr)):
+        raise VehicleFileError(f"{where}: entry {key!r} contains a non-finite number")
+    return arr
+
+
+def default_vehicle_file() -> Path:
+    from fmu_plant import VEHICLE_FILE
+    return Path(VEHICLE_FILE)
+
+
+def load_vehicle(vehicle: str | Path = "", model: str = "truth") -> VehicleModel:
+    """Build the :class:`VehicleModel` from a vehicle file.
+
+    ``vehicle``: path of a JSON file in the format of ``fmu_plant/rexrov.json``; empty means that
+    file. ``model``: "truth" (full M_A) or "nominal" (the rounded diagonal M_A of
+    ``nominal_model_for_controllers``).
+    """
+    if model not in MODELS:
+        raise ValueError(f"model = {model!r}: expected one of {MODELS}")
+    path = Path(vehicle) if str(vehicle) else default_vehicle_file()
+    where = f"vehicle file {str(path)!r}"
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise VehicleFileError(f"{where}: no such file") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise VehicleFileError(f"{where}: cannot read it as JSON ({exc})") from None
+    m = float(_matrix(data, "m", (), where))
+    if m <= 0:
+        raise VehicleFileError(f"{where}: mass m = {m} must be positive")
+    r_g = _matrix(data, "r_g", (3,), where)
+    I_b = _matrix(data, "I_b", (3, 3), where)
+    B = _matrix(data, "B_tcm", None, where)
+    if B.ndim != 2 or B.shape[0] != 6 or B.shape[1] < 6:
+        raise VehicleFileError(f"{where}: B_tcm has shape {B.shape}, expected 6 x n with n >= 6")
+    if model == "truth":
+        M_A = _matrix(data, "M_A", (6, 6), where)
+    else:
+        nominal = data.get("nominal_model_for_controllers")
+        if not isinstance(nominal, dict):
+            raise VehicleFileError(f"{where}: model = 'nominal' needs the entry 'nominal_model_for_controllers'")
+        M_A = np.diag(_matrix(nominal, "M_A_diag", (6,), where + " [nominal_model_for_controllers]"))
+    M_RB = np.zeros((6, 6))
+    M_RB[:3, :3] = m * np.eye(3)
+    M_RB[:3, 3:] = -m * skew(r_g)
+    M_RB[3:, :3] = m * skew(r_g)
+    M_RB[3:, 3:] = I_b
+    M = M_RB + M_A
+    if not np.allclose(M, M.T, rtol=1e-9, atol=1e-9 * np.abs(M).max()):
+        raise VehicleFileError(f"{where}: M = M_RB + M_A is not symmetric")
+    if np.linalg.eigvalsh(0.5 * (M + M.T)).min() <= 0:
+        raise VehicleFileError(f"{where}: M = M_RB + M_A is not positive definite")
+    if np.linalg.matrix_rank(B) < 6:
+        raise VehicleFileError(f"{where}: B_tcm has rank {np.linalg.matrix_rank(B)} < 6 (not fully actuated)")
+    B_pinv = B.T @ np.linalg.inv(B @ B.T)
+    M_inv = np.linalg.inv(M)
+    return VehicleModel(M=M, M_inv=M_inv, B=B, B_pinv=B_pinv, BpM=B_pinv @ M, MinvB=M_inv @ B,
+                        n_thrusters=B.shape[1], source=str(path), model=model)
