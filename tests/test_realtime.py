@@ -205,7 +205,7 @@ def test_rt_strict_aborts_at_the_nth_miss():
     clock = FakeClock()
     pacer = paced(PERIOD, clock, rt_strict=3)
     work = overrun_work(50, {4: 1, 10: 1, 20: 1, 30: 1})
-    with pytest.raises(DeadlineMissError, match=r"--rt-strict 3: deadline missed 3 times; step 20"):
+    with pytest.raises(DeadlineMissError, match=r"--rt-strict 3: 3 deadline misses reached; step 20"):
         run_minimal_loop(pacer, clock, work)
     pacer.on_stop()
     assert pacer.deadline_misses == 3 and pacer.steps == 21  # before_step(21) found the 3rd miss and raised
@@ -377,3 +377,76 @@ def test_gc_is_paused_during_a_paced_run_only():
     pacer.before_step(0)
     pacer.on_stop()
     assert gc.isenabled() and TimingMonitor(pacer).report()["gc_paused"] is True
+
+
+# --------------------------------------------------------------------------------------------
+# through `uvcosim run` (the master calls the hooks)
+# --------------------------------------------------------------------------------------------
+TOY_SYSTEM = """
+connections = ["c.y -> acc.u", "acc.y -> acc2.u"]
+
+[simulation]
+step = 0.002
+stop = 0.2
+
+[slaves.c]
+python = "cosim.toy_slaves:Constant"
+parameters = { value = 0.25 }
+
+[slaves.acc]
+python = "cosim.toy_slaves:Accumulator"
+
+[slaves.acc2]
+python = "cosim.toy_slaves:Accumulator"
+
+[[record]]
+file = "out.csv"
+variables = ["acc.y", "acc2.y"]
+"""
+
+
+@pytest.fixture()
+def toy_system(tmp_path):
+    path = tmp_path / "toy.toml"
+    path.write_text(TOY_SYSTEM)
+    return path
+
+
+def test_uvcosim_run_real_time_writes_report_and_csv(toy_system, tmp_path, capsys):
+    from cosim.run_cli import run_main
+    out = tmp_path / "paced"
+    code = run_main([str(toy_system), "-o", str(out), "--real-time", "--timing-steps", "--rt-priority", "0"])
+    assert code == 0
+    report = json.loads((out / realtime.TIMING_JSON).read_text())
+    assert report["steps"] == 100 and report["paced"] and report["step_ns"] == 2_000_000
+    assert list(report["exec_ns"]["slaves"]) == ["c", "acc", "acc2"]  # the algorithm's stepping order
+    assert report["scheduler"] in ("nice", "SCHED_OTHER")  # --rt-priority 0: SCHED_FIFO not asked for
+    rows = _read_csv(out / realtime.TIMING_STEPS_CSV)
+    assert rows["step"].tolist() == list(range(100))
+    assert "start lateness p50/p99/p99.9/max" in capsys.readouterr().out
+    # binomial closed form of the toy chain (cosim.toy_slaves): acc2 at step k = 0.25 * C(k, 2)
+    table = np.loadtxt(out / "out.csv", delimiter=",", skiprows=1)
+    k = np.arange(table.shape[0])
+    assert np.array_equal(table[:, 2], 0.25 * k * (k - 1) / 2)
+
+
+def test_uvcosim_run_rejects_pacing_options_without_real_time(toy_system, tmp_path, capsys):
+    from cosim.run_cli import run_main
+    code = run_main([str(toy_system), "-o", str(tmp_path / "x"), "--rt-strict", "3"])
+    assert code != 0
+    assert "--rt-strict 3 needs --real-time" in capsys.readouterr().err
+
+
+def test_paced_results_are_bit_identical_to_an_as_fast_as_possible_run(tmp_path):
+    """Issue 6 point 3, on the paper's proposed loop (plant FMU, observer, controller, trajectory)."""
+    from cosim.run_cli import run_main
+    system = os.path.join(os.path.dirname(realtime.__file__), "systems", "proposed.toml")
+    fast, paced_dir = tmp_path / "fast", tmp_path / "paced"
+    assert run_main([system, "--stop-time", "0.15", "-o", str(fast), "--no-progress"]) == 0
+    assert run_main([system, "--stop-time", "0.15", "-o", str(paced_dir), "--no-progress", "--real-time",
+                     "--timing", "--overrun", "skip"]) == 0
+    result_files = sorted(p.name for p in fast.glob("*.csv"))
+    assert result_files and result_files == sorted(p.name for p in paced_dir.glob("*.csv") if p.name != "timing_steps.csv")
+    for name in result_files:
+        assert (fast / name).read_bytes() == (paced_dir / name).read_bytes(), name
+    assert json.loads((paced_dir / realtime.TIMING_JSON).read_text())["steps"] == 150
