@@ -152,26 +152,34 @@ class FixedStepAlgorithm:
         result = RunResult("failed", n_steps, 0, None)
         wall0 = time.perf_counter()
         set_up: list = []
+        started_observers: list = []
+        started_hooks: list = []
         befores = [h.before_step for h in self.hooks if hasattr(h, "before_step")]
         afters = [h.after_step for h in self.hooks if hasattr(h, "after_step")]
         timed = any(getattr(h, "wants_slave_timing", False) for h in self.hooks)
         progress = {"k": 0, "last": None}
         try:
             try:
+                for obs in self.observers:  # first, so that a failing setup still leaves its record
+                    if hasattr(obs, "start"):
+                        try:
+                            obs.start(self)
+                        except Exception as e:
+                            raise _Failure(None, self.start, e, f"observer {type(obs).__name__}") from e
+                    started_observers.append(obs)
                 for slave in self.order:
                     try:
                         slave.setup(self.start)
                     except BaseException as e:
+                        set_up.append(slave)  # terminate frees what a half-done setup made
                         if isinstance(e, KeyboardInterrupt):
                             raise
                         raise _Failure(slave.name, self.start, e) from e
                     set_up.append(slave)
-                for obs in self.observers:
-                    if hasattr(obs, "start"):
-                        obs.start(self)
                 for h in self.hooks:
                     if hasattr(h, "on_start"):
                         h.on_start(self)
+                    started_hooks.append(h)
                 if timed:
                     self._loop_timed(n_steps, befores, afters, progress)
                 else:
@@ -192,24 +200,24 @@ class FixedStepAlgorithm:
         finally:
             result.steps_completed = progress["k"] if result.status != "completed" else n_steps
             result.last_time = progress["last"]
-            self._shutdown(set_up, result)
+            self._shutdown(set_up, started_hooks, started_observers, result)
             result.wall_seconds = time.perf_counter() - wall0
         return result
 
-    def _shutdown(self, set_up, result) -> None:
+    def _shutdown(self, set_up, hooks, observers, result) -> None:
         problems = []
         for slave in set_up:
             try:
                 slave.terminate()
             except Exception as e:  # a failing terminate must not hide the run's own result
                 problems.append(f"slave '{slave.name}' terminate: {_describe(e)}")
-        for h in self.hooks:
+        for h in hooks:
             if hasattr(h, "on_stop"):
                 try:
                     h.on_stop()
                 except Exception as e:
                     problems.append(f"hook {type(h).__name__}.on_stop: {_describe(e)}")
-        for obs in self.observers:
+        for obs in observers:
             if hasattr(obs, "stop"):
                 try:
                     obs.stop(result)

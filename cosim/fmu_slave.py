@@ -475,7 +475,10 @@ class FmuSlave(Slave):
                     fmu.terminate()
                 except Exception:
                     pass  # after an error the FMU may refuse terminate; freeing still applies
-            fmu.freeInstance()
+            if fmu.component is not None:
+                fmu.freeInstance()
+            else:  # instantiate failed: nothing to free but the library
+                fmu.freeLibrary()
         finally:
             if self._unzip_dir:
                 shutil.rmtree(self._unzip_dir, ignore_errors=True)

@@ -27,20 +27,21 @@ class ProgressBar:
     Nothing is drawn during the first ``delay`` seconds, so short runs stay silent.
     """
 
-    def __init__(self, stream=None, delay: float = 2.0, every: int = 512):
+    def __init__(self, stream=None, delay: float = 2.0, every: int = 512, interval: float = 0.2):
         self.stream = stream if stream is not None else sys.stderr
-        self.delay, self.every = delay, every
+        self.delay, self.every, self.interval = delay, every, interval
         self.shown = False
 
     def on_start(self, algorithm) -> None:
         self.algorithm = algorithm
-        self.wall0 = self.last = time.monotonic()
+        self.wall0 = time.monotonic()
+        self.last = self.wall0 - self.interval
 
     def after_step(self, k: int, slave_ns) -> None:
         if k % self.every:
             return
         now = time.monotonic()
-        if now - self.wall0 < self.delay or now - self.last < 0.2:
+        if now - self.wall0 < self.delay or now - self.last < self.interval:
             return
         self.last = now
         a = self.algorithm

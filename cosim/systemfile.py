@@ -379,7 +379,9 @@ def load_system(path: str | Path, overrides=None, stop_time: float | None = None
         message = re.sub(r"\s*\(at line \d+, column \d+\)", "", message)
         m = re.match(r"Cannot declare \('slaves', '([^']+)'\) twice", message)
         if m:
-            message = f"duplicate slave name '{m.group(1)}'"
+            first = re.search(rf"^[ \t]*\[[ \t]*slaves[ \t]*\.[ \t]*{re.escape(m.group(1))}[ \t]*\]", text, re.M)
+            message = f"duplicate slave name '{m.group(1)}'" + (
+                f" (first declared at line {text.count(chr(10), 0, first.start()) + 1})" if first else "")
         raise SystemFileError([(label, line, f"TOML syntax: {message}" if not m else message)]) from None
     positions = locate_keys(text)
     errors = _Errors(label, positions)
