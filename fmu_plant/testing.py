@@ -19,6 +19,20 @@ from fmu_plant.build import ensure_fmu
 
 OUTPUT_GROUPS = {"eta": 6, "eta_meas": 6, "nu": 6, "eta_dot": 6, "v_current": 3}
 
+# fmpy's C logger proxy keeps one Python callback for the whole process: every FMI 2.0 instance
+# registers the same function, which hands the message to its Plant by componentEnvironment.
+_PLANTS: dict[int, "Plant"] = {}
+_NEXT_ID = [1]
+
+
+def _dispatch_log2(env, name, status, category, message):
+    plant = _PLANTS.get(int(env or 0))
+    if plant is not None:
+        plant.messages.append((int(status), category.decode(), message.decode()))
+
+
+_LOGGER2 = None
+
 
 class Plant:
     """One instance of the plant FMU, instantiated and (unless ``initialize=False``) initialised."""
@@ -40,8 +54,15 @@ class Plant:
             from fmpy import calloc, free
             self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir, modelIdentifier=ident,
                                  instanceName=instance_name)
+            global _LOGGER2
+            if _LOGGER2 is None:
+                _LOGGER2 = fmi2CallbackLoggerTYPE(_dispatch_log2)
+            self._env_id = _NEXT_ID[0]
+            _NEXT_ID[0] += 1
+            _PLANTS[self._env_id] = self
             cb = fmi2CallbackFunctions()
-            cb.logger = fmi2CallbackLoggerTYPE(self._log2)
+            cb.logger = _LOGGER2
+            cb.componentEnvironment = ctypes.c_void_p(self._env_id)
             cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
             cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
             try:
@@ -64,9 +85,6 @@ class Plant:
             self.initialize()
 
     # -- logging -------------------------------------------------------------------------
-    def _log2(self, env, name, status, category, message):
-        self.messages.append((int(status), category.decode(), message.decode()))
-
     def _log3(self, env, status, category, message):
         self.messages.append((int(status), category.decode(), message.decode()))
 
@@ -160,6 +178,7 @@ class Plant:
         except Exception:
             pass
         self.fmu.freeInstance()
+        _PLANTS.pop(getattr(self, "_env_id", None), None)
 
 
 def open_plant(fmi_version: int = 2, params: dict | None = None, **kwargs) -> Plant:
