@@ -21,6 +21,7 @@ Q diagonal and satisfy (11) iff eps0 > P/(L1 - T1) and delta < sqrt(2P(T1 - P/ep
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,15 +150,20 @@ def solve_observer_lmi(T1, eps0: float, delta: float, margin: float = 1e-7, solv
     constraints = [0.5 * (M + M.T) << -t * np.eye(24), p1 >= t, p2 >= t,
                    cp.abs(k1) <= bound, cp.abs(k2) <= bound, p1 <= bound, p2 <= bound]
     problem = cp.Problem(cp.Maximize(t), constraints)
-    problem.solve(solver=solver)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "inaccurate" near the boundary: checked below instead
+        problem.solve(solver=solver)
     limit = float(np.min(T1v)) / math.sqrt(2.0)
-    if problem.status not in ("optimal", "optimal_inaccurate") or t.value is None or t.value <= margin * scale:
+    solved = problem.status in ("optimal", "optimal_inaccurate") and t.value is not None and t.value > margin * scale
+    if solved:  # re-check the solver's answer in plain numpy: the LMI must hold for the returned (P, L)
+        P1, P2 = np.asarray(p1.value), np.asarray(p2.value)
+        solved = bool(np.all(P1 > 0) and np.all(P2 > 0))
+    if solved:
+        L1, L2 = np.asarray(k1.value) / P1, np.asarray(k2.value) / P2
+        solved = np.linalg.eigvalsh(lmi_matrix(T1v, P1, P2, L1, L2, eps0, delta)).max() < 0
+    if not solved:
         raise LMIInfeasible(
             f"observer LMI (24) infeasible for T1 = {T1v.tolist()}, eps0 = {eps0}, delta = {delta} "
             f"(solver status {problem.status!r}, best margin {None if t.value is None else float(t.value):.3g}); "
             f"for this structure it is feasible iff delta < T1/sqrt(2) = {limit:.6g}")
-    P1 = np.asarray(p1.value)
-    P2 = np.asarray(p2.value)
-    L1 = np.asarray(k1.value) / P1
-    L2 = np.asarray(k2.value) / P2
     return np.diag(np.concatenate([P1, P2])), np.vstack([np.diag(L1), np.diag(L2)])
