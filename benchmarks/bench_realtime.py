@@ -1,0 +1,147 @@
+"""Benchmark (issue 6, 4b): paced runs at 10 ms and at 1 ms with the timing report's metrics.
+
+Runs, one after the other, in one process on this machine (each through
+``cosim.run_cli.run_system_file``, i.e. what ``uvcosim run --real-time --timing`` does, with the
+system file's recorders writing to a temporary directory):
+
+1. the proposed loop (``cosim/systems/proposed.toml``) at h = 10 ms, RTF 1;
+2. the proposed loop at h = 1 ms, RTF 1, with real-time priority if the process may have it;
+3. the proposed loop at h = 1 ms under the normal scheduler (``--rt-priority 0``), for comparison;
+4. a null workload (two toy slaves) at h = 1 ms with real-time priority: the machine's own
+   wake-up lateness, the floor under every paced figure.
+
+Prints the metrics of ``timing.json`` and the issue's targets; asserts nothing. Usage::
+
+    python benchmarks/bench_realtime.py [--seconds 10] [--spin-us 200]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from bench_loop import machine_description  # noqa: E402  (the script directory is on sys.path)
+from cosim import realtime  # noqa: E402
+from cosim.run_cli import run_system_file  # noqa: E402
+
+PROPOSED = ROOT / "cosim" / "systems" / "proposed.toml"
+NULL_SYSTEM = """
+connections = ["c.y -> acc.u"]
+
+[simulation]
+step = 0.001
+stop = 1.0
+
+[slaves.c]
+python = "cosim.toy_slaves:Constant"
+parameters = { value = 1.0 }
+
+[slaves.acc]
+python = "cosim.toy_slaves:Accumulator"
+
+[[record]]
+file = "null.csv"
+variables = ["acc.y"]
+"""
+TARGETS = {  # issue 6
+    "10ms": {"rtf_abs_error": 0.002, "lateness_p99_ns": 1_000_000},
+    "1ms": {"lateness_p99_ns": 500_000, "miss_fraction": 0.005},
+}
+
+
+def paced_run(system: Path, out: Path, step: float, seconds: float, spin_us: float, rt_priority: int) -> dict:
+    pacer = realtime.RealTimePacer(round(step * 1e9), real_time_factor=1.0, spin_us=spin_us,
+                                   rt_priority=rt_priority)
+    monitor = realtime.TimingMonitor(pacer)
+    result = run_system_file(system, output_dir=out, stop_time=seconds, step=step, hooks=[pacer, monitor])
+    pacer.on_stop()
+    report = monitor.report()
+    report["run_status"] = result.status if result.ok else f"{result.status}: {result.message}"
+    with open(out / realtime.TIMING_JSON, "w") as f:
+        json.dump(report, f, indent=2)
+    return report
+
+
+def ms(ns) -> str:
+    return "n/a" if ns is None else f"{ns / 1e6:.3f}"
+
+
+def us(ns) -> str:
+    return "n/a" if ns is None else f"{ns / 1e3:.0f}"
+
+
+def show(title: str, r: dict) -> None:
+    lat, ex = r["lateness_ns"], r["exec_ns"]
+    det = r["scheduler_detail"] or {}
+    print(f"\n== {title}")
+    print(f"   {r['steps']} steps of {r['step_ns'] / 1e6:g} ms, run {r['run_status']}; scheduler {r['scheduler']}"
+          f"{' ' + str(det.get('fifo_priority')) if r['scheduler'] == 'SCHED_FIFO' else ''}"
+          f"{'; refused: ' + '; '.join(det['refused']) if det.get('refused') else ''}; gc paused {r['gc_paused']}; "
+          f"spin {r['spin_ns'] / 1e3:g} us")
+    print(f"   start lateness  p50 {us(lat['p50'])} us  p99 {us(lat['p99'])} us  p99.9 {us(lat['p99_9'])} us  "
+          f"max {us(lat['max'])} us")
+    print(f"   exec per step   p50 {us(ex['total']['p50'])} us  p99 {us(ex['total']['p99'])} us  "
+          f"max {us(ex['total']['max'])} us   (master share p50 {us(ex['master']['p50'])} us)")
+    for name, s in ex["slaves"].items():
+        print(f"     {name:<12}  p50 {us(s['p50'])} us  p99 {us(s['p99'])} us  max {us(s['max'])} us")
+    print(f"   deadline misses {r['deadline_misses']} ({100 * (r['deadline_miss_fraction'] or 0):.3f} %), missed cycles "
+          f"{r['missed_cycles']}, stalls (> 5 periods late) {r['stalls']['count']}")
+    jit = r["period_jitter_ns"]
+    print(f"   period jitter   std {us(jit['std'])} us  p99 |.| {us(jit['p99_abs'])} us  max |.| {us(jit['max_abs'])} us")
+    roll = r["rtf_rolling"]
+    print(f"   RTF total {r['rtf_total']:.5f}  rolling ({roll['window_s']:g} s) {roll['min']:.4f} .. {roll['max']:.4f};"
+          f"  drift {us(r['drift_ns'])} us;  utilisation {100 * r['utilisation']:.1f} %")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=10.0, help="simulated (= wall) seconds per run")
+    parser.add_argument("--spin-us", type=float, default=realtime.DEFAULT_SPIN_US, help="spin before each deadline")
+    parser.add_argument("--rt-priority", type=int, default=realtime.DEFAULT_RT_PRIORITY,
+                        help="SCHED_FIFO priority of the prioritised runs")
+    args = parser.parse_args(argv)
+    if not args.seconds > 0:
+        parser.error(f"--seconds {args.seconds} must be > 0")
+    print("bench_realtime: paced runs (RTF 1) with the timing report of uvcosim run --real-time --timing")
+    print(f"machine: {machine_description()}")
+    reports = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        null_file = tmp / "null.toml"
+        null_file.write_text(NULL_SYSTEM)
+        plan = [
+            ("proposed loop, h = 10 ms, real-time priority", "10ms", PROPOSED, 0.010, args.rt_priority),
+            ("proposed loop, h = 1 ms, real-time priority", "1ms", PROPOSED, 0.001, args.rt_priority),
+            ("proposed loop, h = 1 ms, normal scheduler", "1ms_other", PROPOSED, 0.001, 0),
+            ("null workload, h = 1 ms, real-time priority", "null", null_file, 0.001, args.rt_priority),
+        ]
+        for title, key, system, step, priority in plan:
+            out = tmp / key
+            out.mkdir()
+            reports[key] = paced_run(system, out, step, args.seconds, args.spin_us, priority)
+            show(title, reports[key])
+    print("\ntargets (issue 6):")
+    r10, r1 = reports["10ms"], reports["1ms"]
+    err = abs(r10["rtf_total"] - 1)
+    t = TARGETS["10ms"]
+    print(f"  10 ms: |RTF - 1| = {err:.6f} <= {t['rtf_abs_error']} -> {'met' if err <= t['rtf_abs_error'] else 'MISSED'}; "
+          f"lateness p99 = {ms(r10['lateness_ns']['p99'])} ms <= {ms(t['lateness_p99_ns'])} ms -> "
+          f"{'met' if r10['lateness_ns']['p99'] <= t['lateness_p99_ns'] else 'MISSED'}")
+    t = TARGETS["1ms"]
+    prio = r1["scheduler"] == "SCHED_FIFO"
+    print(f"  1 ms ({r1['scheduler']}{'' if prio else ', NOT real-time priority'}): lateness p99 = "
+          f"{ms(r1['lateness_ns']['p99'])} ms <= {ms(t['lateness_p99_ns'])} ms -> "
+          f"{'met' if r1['lateness_ns']['p99'] <= t['lateness_p99_ns'] else 'MISSED'}; missed deadlines "
+          f"{100 * r1['deadline_miss_fraction']:.3f} % <= {100 * t['miss_fraction']:g} % -> "
+          f"{'met' if r1['deadline_miss_fraction'] <= t['miss_fraction'] else 'MISSED'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
