@@ -57,21 +57,19 @@ def test_the_binary_holds_the_same_defaults_as_the_model_description(fmi_version
 
 
 def test_controllers_model_agrees_with_the_fmu():
-    """If the controllers' vehicle model exists, its M and B equal the FMU's defaults."""
-    vehicle = pytest.importorskip("controllers.vehicle", reason="controllers/vehicle.py not written yet")
+    """The controllers' M and B (controllers.vehicle, truth model) equal the FMU's defaults."""
+    vehicle = pytest.importorskip("controllers.vehicle", reason="controllers/vehicle.py is not there")
     md = fmpy.read_model_description(str(build.ensure_fmu(2)))
     start = {v.name: float(v.start) for v in md.modelVariables if v.start is not None and v.type == "Real"}
-    B = np.array([[start[f"B_tcm[{i},{j}]"] for j in range(1, 9)] for i in range(1, 7)])
-    candidates = [getattr(vehicle, n) for n in dir(vehicle) if not n.startswith("_")]
-    found = False
-    for obj in candidates:
-        for attr in ("B", "B_tcm"):
-            arr = getattr(obj, attr, None)
-            if isinstance(arr, np.ndarray) and arr.shape == (6, 8):
-                assert np.array_equal(arr, B)
-                found = True
-    if not found:
-        pytest.skip("controllers.vehicle exposes no module-level object with a 6x8 B to compare")
+    mat = lambda key, r, c: np.array([[start[f"{key}[{i},{j}]"] for j in range(1, c + 1)]  # noqa: E731
+                                      for i in range(1, r + 1)])
+    m = start["m"]
+    rg = np.array([start[f"r_g[{i}]"] for i in range(1, 4)])
+    Srg = np.array([[0, -rg[2], rg[1]], [rg[2], 0, -rg[0]], [-rg[1], rg[0], 0]])
+    M_fmu = np.block([[m * np.eye(3), -m * Srg], [m * Srg, mat("I_b", 3, 3)]]) + mat("M_A", 6, 6)
+    model = vehicle.load_vehicle()
+    np.testing.assert_allclose(model.M, M_fmu, rtol=1e-15, atol=0)
+    assert np.array_equal(model.B, mat("B_tcm", 6, 8))
 
 
 def test_model_structure_outputs_do_not_depend_on_u():
