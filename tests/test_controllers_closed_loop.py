@@ -136,3 +136,49 @@ def run_nussbaum_loop(controller, t_end, h=1e-3, plant=None):
         x = plant.step(x, u, h)
     log["n"] = k + 1
     return log
+
+
+def summarise(log, label):
+    n = log["n"]
+    t = log["t"][:n]
+    ratio = np.abs(log["e_true"][:n]).max(axis=1) / band(t)
+    k = int(ratio.argmax())
+    u = log["u"][:n]
+    print(f"\n{label}: {n} points, max |e_i|/b(t) = {ratio.max():.4f} at t = {t[k]:.3f} s, "
+          f"u in [{u.min():.1f}, {u.max():.1f}] N, min(rho - z) = {log['min_margin']:.3g}, "
+          f"barrier violations = {log['violations']}, max |eta_dot - eta_dot_hat| over the last 5 s = "
+          f"{np.abs(log['vel_err'][:n][t > t[-1] - 5]).max():.3g}")
+    return ratio, u
+
+
+def check_region_run(log, t_end, label):
+    ratio, u = summarise(log, label)
+    assert log["t"][log["n"] - 1] == pytest.approx(t_end)  # ran to the end
+    assert np.all(np.isfinite(log["e_true"][:log["n"]])) and np.all(np.isfinite(u))
+    assert ratio.max() < 1.0  # |e_i(t)| < 1.7 exp(-0.1 t) + 0.3 at every point and DOF (51)
+    assert log["violations"] == 0 and log["min_margin"] > 0
+
+
+@pytest.mark.slow
+def test_proposed_controller_keeps_the_region_on_the_rexrov_at_1ms():
+    log = run_nussbaum_loop(RegionTrackingController("ctl"), 20.0, h=1e-3)
+    check_region_run(log, 20.0, "proposed, h = 1 ms")
+
+
+def test_proposed_controller_keeps_the_region_on_the_rexrov_at_10ms():
+    log = run_nussbaum_loop(RegionTrackingController("ctl"), 20.0, h=1e-2)
+    check_region_run(log, 20.0, "proposed, h = 10 ms")
+
+
+def test_backstepping_tracks_on_the_rexrov_at_10ms():
+    log = run_nussbaum_loop(BacksteppingController("ctl"), 20.0, h=1e-2)
+    ratio, u = summarise(log, "backstepping, h = 10 ms")
+    assert np.all(np.isfinite(u)) and log["t"][log["n"] - 1] == pytest.approx(20.0)
+    assert np.abs(log["e_true"][log["n"] - 1]).max() < 0.1
+
+
+def test_proposed_controller_with_the_nominal_model_still_runs():
+    """Model mismatch (the rounded nominal M_A): the loop must run and stay finite; 5 s at 10 ms."""
+    log = run_nussbaum_loop(RegionTrackingController("ctl", model="nominal"), 5.0, h=1e-2)
+    ratio, u = summarise(log, "proposed, nominal model, h = 10 ms")
+    assert log["t"][log["n"] - 1] == pytest.approx(5.0) and np.all(np.isfinite(u))
