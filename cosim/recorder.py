@@ -1,9 +1,9 @@
 """Recording observers: CSV (or MAT) files of chosen variables, written as the run goes.
 
 CSV layout: a header line ``time,instance.port,instance.vec[1],...``, then one row per recorded
-communication point. Values are written with Python's ``repr`` of a float, the shortest text
-that reads back to the same float64 (round-trip exact); the time column is t0 + k*h from the
-integer k. Rows are buffered and written in chunks, flushed to disk after each chunk, at the end
+communication point. Values are written with ``'%.17g'`` (17 significant digits: reads back to
+the same float64, round-trip exact); the time column is t0 + k*h from the integer k, written as
+Python's shortest round-trip ``repr`` (``0.003``, not ``0.0030000000000000001``). Rows are buffered and written in chunks, flushed to disk after each chunk, at the end
 and after a failure, so that a failed run keeps every row up to the failure.
 
 Beside every result file, ``<file>.meta.json`` holds the columns with units and descriptions, the
@@ -155,7 +155,8 @@ class Recorder:
         self._chunk_rows = max(64, CHUNK_VALUES // width)
         self._buffer = np.empty((self._chunk_rows, width))
         self._n = 0
-        self._row_text = ",".join(["%r"] * width) + "\n"
+        # time: shortest round-trip repr (readable "0.003"); values: '%.17g', exact and faster
+        self._row_text = ",".join(["%r"] + ["%.17g"] * (width - 1)) + "\n"
         self._readers = self._make_readers()
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if self.format == "csv":

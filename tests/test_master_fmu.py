@@ -177,3 +177,30 @@ def test_fmu_metadata_in_the_result_file(fmu_path, tmp_path):
     fmu = meta["fmus"]["plant"]
     assert fmu["sha256"] == hashlib.sha256(fmu_path.read_bytes()).hexdigest()
     assert fmu["fmiVersion"] == "2.0" and fmu["guid"]
+
+
+@pytest.fixture(scope="module")
+def fmu3_path():
+    build = pytest.importorskip("fmu_plant.build")
+    return Path(build.ensure_fmu(fmi_version=3))
+
+
+def test_fmi3_plant_gives_the_same_loop_as_fmi2(fmu_path, fmu3_path, tmp_path):
+    text = (SYSTEMS / "plant_loop.toml").read_text()
+    assert 'fmu = "builtin:RexROV"' in text
+    (tmp_path / "loop3.toml").write_text(text.replace('"builtin:RexROV"', '"builtin:RexROV_fmi3"'))
+    (tmp_path / "unit_slaves.py").write_text((SYSTEMS / "unit_slaves.py").read_text())
+    r3 = run_system_file(tmp_path / "loop3.toml", tmp_path / "v3")
+    r2 = run_system_file(SYSTEMS / "plant_loop.toml", tmp_path / "v2")
+    assert r2.ok and r3.ok, (r2.message, r3.message)
+    assert FmuSlave("p", fmu3_path).fmi_version == 3
+    assert (tmp_path / "v3" / "loop.csv").read_text() == (tmp_path / "v2" / "loop.csv").read_text()
+
+
+def test_fmi3_error_names_the_function_and_log(fmu3_path):
+    s = System()
+    plant = s.add(FmuSlave("plant", fmu3_path))
+    plant.set_parameter("solver_step", -1.0)
+    result = FixedStepAlgorithm(s, 0.01, n_steps=2).run()
+    assert result.status == "failed" and result.message.startswith("slave 'plant' at t = 0 s: fmi3")
+    assert "returned error" in result.message and "solver_step" in result.message
