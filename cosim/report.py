@@ -222,9 +222,10 @@ def plot_case(rec: _metrics.Recording, title: str, out_path) -> Path:
     grid = fig.add_gridspec(3, 3, height_ratios=[1, 1, 1.3])
     for i in range(6):
         ax = fig.add_subplot(grid[i // 3, i % 3])
-        if measured is not None and not np.allclose(measured[1], eta):
-            ax.plot(*_envelope(t, measured[1][:, i] - eta_d[:, i]), color="0.7", lw=0.6, label="measured")
         ax.plot(*_envelope(t, err[:, i]), color="C0", lw=0.8, label="true")
+        if measured is not None and not np.allclose(measured[1], eta):  # drawn on top, translucent
+            ax.plot(*_envelope(t, measured[1][:, i] - eta_d[:, i]), color="C1", lw=0.5, alpha=0.6,
+                    label="measured")
         ax.plot(t, bound, "r--", lw=0.8, label="±b(t)")
         ax.plot(t, -bound, "r--", lw=0.8)
         ax.set_ylabel(f"e {AXIS_LABELS[i]}")
