@@ -9,9 +9,10 @@ from pathlib import Path
 import fmpy
 import pytest
 
-from fmu_plant.build import PACKAGE_DIR, compiler, ensure_fmu, fmi_include_dir
+from fmu_plant.build import compiler, ensure_fmu, fmi_include_dir
 
-DRIVER = PACKAGE_DIR / "tests" / "fmi2_driver.c"
+# next to this file in the checkout (the driver is not installed with the package)
+DRIVER = Path(__file__).resolve().parents[1] / "fmu_plant" / "tests" / "fmi2_driver.c"
 
 
 @pytest.fixture(scope="module")
