@@ -274,9 +274,10 @@ class FmuSlave(Slave):
         else:
             from cosim.system import _suggest
             known = sorted(self.ports_of("parameter"))
-            if name in self.ports or (name in self._scalars):
-                raise KeyError(f"{self.name}: {name!r} is an {self.ports.get(name, Port(name, 'input')).causality}, "
-                               "not a parameter")
+            causality = self.ports[name].causality if name in self.ports else (
+                self._scalars[name].causality if name in self._scalars else None)
+            if causality is not None:
+                raise KeyError(f"{self.name}: {name!r} is an {causality}, not a parameter")
             raise KeyError(f"{self.name}: no parameter {name!r}{_suggest(name, known)}")
         if self._fmu is not None:
             raise SlaveError(f"{self.name}: parameter {name!r} set after setup; parameters are applied "

@@ -87,6 +87,10 @@ class LoadedSystem:
     sha256: str
     order: list[str] = field(default_factory=list)
 
+    def __iter__(self):
+        """``system, settings, records = load_system(path)`` also works."""
+        return iter((self.system, self.settings, self.records))
+
 
 # -- positions of keys in the raw text ------------------------------------------------------
 _BARE = re.compile(r"[A-Za-z0-9_\-]+")
@@ -353,6 +357,7 @@ def _set_parameters(slave: Slave, params: dict, errors: _Errors, base: tuple, la
             slave.set_parameter(key, params[key], where=label)
         except (KeyError, ValueError, TypeError) as e:
             message = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
+            message = message.removeprefix(f"{slave.name}: ")  # the slave is named once
             errors.add(base + (key,), f"slave '{slave.name}': {message}")
 
 

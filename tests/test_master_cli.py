@@ -112,3 +112,32 @@ def test_progress_bar_draws_only_after_the_delay():
                                                       ProgressBar(eager, delay=0.0, every=1, interval=0.0)]).run()
     assert quiet.getvalue() == ""
     assert "%" in eager.getvalue() and eager.getvalue().endswith("\n")
+
+
+def test_real_sigint_stops_the_run_cleanly(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    system = tmp_path / "long.toml"
+    system.write_text('connections = ["c.y -> acc.u"]\n[simulation]\nstep = 0.001\nstop = 100000.0\n'
+                      '[slaves.c]\npython = "cosim.toy_slaves:Constant"\nparameters = { value = 1.0 }\n'
+                      '[slaves.acc]\npython = "cosim.toy_slaves:Accumulator"\n')
+    out = tmp_path / "o"
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).parents[1]) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(system), "-o", str(out)],
+                            stderr=subprocess.PIPE, text=True, env=env)
+    csv = out / "results.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not csv.exists() or csv.stat().st_size < 100_000):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted by the user (Ctrl-C)" in err
+    meta = json.loads((out / "results.csv.meta.json").read_text())
+    assert meta["completed"] is False and meta["status"] == "interrupted"
+    _, data = read_csv(csv)
+    assert data.shape[0] == meta["rows"] > 1000
+    assert np.array_equal(data[:, 2], np.arange(data.shape[0], dtype=float))  # acc.y = k: no row lost

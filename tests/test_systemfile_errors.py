@@ -96,7 +96,7 @@ CASES = {
                            "missing [simulation] table"),
     "unknown simulation key": (BASE.replace("stop = 1.0", "stop = 1.0\nstpe = 2"), "stpe", "simulation.stpe"),
     "unknown parameter": (BASE + '[slaves.src.parameters]\nvalu = 1.0\n', "valu",
-                          "slave 'src': src: no parameter 'valu'"),
+                          "slave 'src': no parameter 'valu'"),
     "bad parameter value": (BASE + '[slaves.src.parameters]\nvalue = "abc"\n', "value =",
                             "parameter 'value' = 'abc'"),
     "inline parameter": (BASE.replace('python = "cosim.toy_slaves:Accumulator"',
