@@ -131,7 +131,7 @@ class HandRecorder:
         self.rows = max(64, CHUNK_VALUES // width)
         self.buffer = np.empty((self.rows, width))
         self.n = 0
-        self.row_text = ",".join(["%r"] * width) + "\n"
+        self.row_text = ",".join(["%r"] + ["%.17g"] * (width - 1)) + "\n"  # as cosim.recorder writes rows
         self.file = open(path, "w", encoding="utf-8", newline="\n")
         self.file.write("header\n")
 
