@@ -238,6 +238,9 @@ def run_cases(cases: list[Case], tf: float, step: float, seed_current: int, seed
     running: list[Case] = []
     env = dict(os.environ)
     env.setdefault("PYTHONUNBUFFERED", "1")
+    # the child imports this same cosim, also from a source checkout that is not installed
+    package_root = str(Path(__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = os.pathsep.join([package_root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
     # one thread per process: the cases already use every core, BLAS threads would only contend
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         env.setdefault(var, "1")
