@@ -37,7 +37,7 @@ class RunResult:
     """How a run ended.
 
     ``status`` is ``"completed"``, ``"failed"`` or ``"interrupted"``; ``steps_completed`` counts the
-    steps k whose ``do_step`` finished on every slave; ``last_time`` is the last communication
+    steps k that finished completely (``do_step`` on every slave, then the ``after_step`` hooks); ``last_time`` is the last communication
     point whose outputs were evaluated and observed (None if not even t0 was reached).
     """
 
@@ -67,6 +67,10 @@ def _describe(exc: BaseException) -> str:
         return str(exc)
     text = str(exc)
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _hook_name(method) -> str:
+    return f"hook {type(getattr(method, '__self__', method)).__name__}"
 
 
 def steps_between(start: float, stop: float, step: float, where: str = "") -> int:
@@ -178,7 +182,10 @@ class FixedStepAlgorithm:
                     set_up.append(slave)
                 for h in self.hooks:
                     if hasattr(h, "on_start"):
-                        h.on_start(self)
+                        try:
+                            h.on_start(self)
+                        except Exception as e:
+                            raise _Failure(None, self.start, e, _hook_name(h.on_start)) from e
                     started_hooks.append(h)
                 if timed:
                     self._loop_timed(n_steps, befores, afters, progress)
@@ -276,8 +283,13 @@ class FixedStepAlgorithm:
         evaluate = self._evaluate
         for k in range(n_steps):
             t = t0 + k * h
-            for f in befores:
-                f(k)
+            try:
+                for f in befores:
+                    f(k)
+            except KeyboardInterrupt:
+                raise
+            except Exception as e:  # e.g. the pacer's --rt-strict abort: a failed run, not a crash
+                raise _Failure(None, t, e, _hook_name(f)) from e
             progress["k"] = k
             evaluate(k, t)
             progress["last"] = t
@@ -289,8 +301,13 @@ class FixedStepAlgorithm:
                 raise
             except Exception as e:
                 raise _Failure(order[i].name, t, e) from e
-            for f in afters:
-                f(k, None)
+            try:
+                for f in afters:
+                    f(k, None)
+            except KeyboardInterrupt:
+                raise
+            except Exception as e:  # e.g. the pacer's --rt-strict abort: a failed run, not a crash
+                raise _Failure(None, t, e, _hook_name(f)) from e
         progress["k"] = n_steps
         t = t0 + n_steps * h
         evaluate(n_steps, t)
@@ -305,8 +322,13 @@ class FixedStepAlgorithm:
         slave_ns = np.zeros(len(order), dtype=np.int64)
         for k in range(n_steps):
             t = t0 + k * h
-            for f in befores:
-                f(k)
+            try:
+                for f in befores:
+                    f(k)
+            except KeyboardInterrupt:
+                raise
+            except Exception as e:  # e.g. the pacer's --rt-strict abort: a failed run, not a crash
+                raise _Failure(None, t, e, _hook_name(f)) from e
             progress["k"] = k
             slave_ns[:] = 0
             self._evaluate(k, t, slave_ns)
@@ -321,8 +343,13 @@ class FixedStepAlgorithm:
                 raise
             except Exception as e:
                 raise _Failure(order[i].name, t, e) from e
-            for f in afters:
-                f(k, slave_ns)
+            try:
+                for f in afters:
+                    f(k, slave_ns)
+            except KeyboardInterrupt:
+                raise
+            except Exception as e:  # e.g. the pacer's --rt-strict abort: a failed run, not a crash
+                raise _Failure(None, t, e, _hook_name(f)) from e
         progress["k"] = n_steps
         t = t0 + n_steps * h
         self._evaluate(n_steps, t)

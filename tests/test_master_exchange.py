@@ -297,3 +297,17 @@ def test_run_reports_how_far_it_got():
     alg = FixedStepAlgorithm(s, 0.5, 0.0, stop=10.0)
     result = alg.run(steps=4)
     assert result.ok and result.steps_completed == 4 and result.last_time == 2.0 and result.n_steps == 4
+
+
+def test_a_hook_that_raises_fails_the_run_with_a_message():
+    class Strict:
+        def after_step(self, k, slave_ns):
+            if k == 2:
+                raise RuntimeError("--rt-strict 1: 1 deadline misses reached; step 2")
+
+    s = System()
+    s.add(Clock("clock"))
+    result, cap, _ = run(s, ["clock.y"], 10, step=0.5, hooks=[Strict()])
+    assert result.status == "failed" and result.failed_slave is None
+    assert result.message == "hook Strict at t = 1 s: RuntimeError: --rt-strict 1: 1 deadline misses reached; step 2"
+    assert len(cap.rows) == 3 and result.steps_completed == 2
