@@ -163,6 +163,11 @@ class FilteredBacksteppingSlave(PythonSlave):
         self.Xi_hat = 0.0
         self.violations = 0
         self._last_counted_t = None
+        self._cache = None  # (t, held, phi, alphas) of the last evaluate, for the step that follows it
+
+    def set_input(self, name, value):
+        super().set_input(name, value)
+        self._cache = None  # a new input value: what evaluate computed is stale
 
     def _prepare(self, e1, x1m, xdd):
         return [self.prepare_dof(i, e1[i], x1m[i], xdd[i]) for i in range(6)]
@@ -198,6 +203,7 @@ class FilteredBacksteppingSlave(PythonSlave):
         x2c_dot = (np.array(alphas) - x2c) / p["theta"]
         e2 = x2h - x2c
         phi = self.network.phi(x2h + self._T1 * x1h)
+        self._cache = (t, held, phi, alphas)
         F_hat = self.W_hat @ phi
         v = (self._T1 * self._T1 * x1m + self._T1 * x2h + self._ff * x2c_dot - F_hat - np.array(Cs)
              - p["b3"] * e2 - self.Xi_hat * np.tanh(e2 / p["rho_b"]) + self.extra_feedback(e2))
@@ -222,10 +228,14 @@ class FilteredBacksteppingSlave(PythonSlave):
         p = self.p
         x1m, e1 = self._held()
         x1h, x2h = self.inp["x1_hat"], self.inp["x2_hat"]
-        phi = self.network.phi(x2h + self._T1 * x1h)  # constant over the step: its inputs are held
-        held = self._prepare(e1.tolist(), x1m.tolist(), self.inp["x_d_dot"].tolist())
-        x2hl = x2h.tolist()
         n, hs = substeps(h, p["substep"])
+        if self._cache is not None and self._cache[0] == t:  # inputs unchanged since evaluate(t)
+            _, held, phi, a_next = self._cache
+        else:
+            phi = self.network.phi(x2h + self._T1 * x1h)  # constant over the step: its inputs are held
+            held = self._prepare(e1.tolist(), x1m.tolist(), self.inp["x_d_dot"].tolist())
+            a_next, _, _ = self._alpha_all(t, held)
+        x2hl = x2h.tolist()
         inv_theta = 1.0 / p["theta"]
         Gamma1, beta1, Gamma2, beta2, rho_b = p["Gamma1"], p["beta1"], p["Gamma2"], p["beta2"], p["rho_b"]
         decay_factor, _ = rk4_linear_factors(beta1, hs)  # RK4 of dc/dt = -beta1 c over one sub-step
@@ -234,9 +244,10 @@ class FilteredBacksteppingSlave(PythonSlave):
         half = 0.5 * hs
         for k in range(n):
             ts = t + k * hs
-            a_start, _, _ = self._alpha_all(ts, held)
+            a_start = a_next
             a_mid, _, _ = self._alpha_all(ts + half, held)
             a_end, _, _ = self._alpha_all(ts + hs, held)
+            a_next = a_end
             r1 = r2 = r3 = r4 = 0.0  # stage values of sum_i e2_i tanh(e2_i / rho_b), for Xi_hat
             for i in range(6):
                 x2c, x2h_i, gi = self.x2c[i], x2hl[i], g[i]
