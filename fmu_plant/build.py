@@ -313,9 +313,9 @@ def _initial_dependencies(table: list[Var]) -> dict[str, list[str]]:
     eta0 = [n for n in names if n.startswith("eta0[")]
     etad0 = [n for n in names if n.startswith("eta_dot0[")]
     cur = ["current_enabled", "seed_current", "V_c0", "dir_std_deg"]
-    noise = ["noise_enabled"]  # the noise starts at 0 (plant.md), so only eta0 matters
-    return {"ETA": eta0, "NU": eta0 + etad0, "ETA_DOT": etad0,
-            "ETA_MEAS": eta0 + noise, "V_CURRENT": cur}
+    # the sensor noise starts at 0 (plant.md), so eta_meas(t0) = eta0
+    return {"ETA": eta0, "NU": eta0 + etad0, "ETA_DOT": eta0 + etad0,
+            "ETA_MEAS": eta0, "V_CURRENT": cur}
 
 
 def generate_model_description(table: list[Var], token: str, fmi_version: int,
@@ -458,7 +458,6 @@ def build_fmu(fmi_version: int, output_dir: Path) -> Path:
     token = instantiation_token(table)
     ident = MODEL_IDENTIFIER[fmi_version]
     sources = list(CORE_SOURCES) + [FMI_LAYER_SOURCE[fmi_version]]
-    headers = list(CORE_HEADERS) + [GENERATED_HEADER]
     plat2, plat3, suffix = _platform_dirs()
     output_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="rexrov_build_", dir=output_dir) as tmp:
@@ -481,7 +480,6 @@ def build_fmu(fmi_version: int, output_dir: Path) -> Path:
         if proc.returncode != 0 or proc.stderr.strip():
             raise BuildError(f"compiling the FMI {fmi_version} FMU failed ({' '.join(cmd)}):\n"
                              f"{proc.stdout}{proc.stderr}")
-        del headers
         tmp_fmu = Path(tmp) / FMU_FILE_NAME[fmi_version]
         with zipfile.ZipFile(tmp_fmu, "w", zipfile.ZIP_DEFLATED) as zf:
             for path in sorted(root.rglob("*")):
