@@ -252,6 +252,10 @@ class SchedulerSetting:
     """
 
     def __init__(self, priority: int, cpu: int | None):
+        if cpu is not None and hasattr(os, "sched_getaffinity"):
+            allowed = sorted(os.sched_getaffinity(0))
+            if cpu not in allowed:  # checked before the run, so that a typo never starts one
+                raise RealTimeOptionError(f"--cpu {cpu}: this process may run only on CPUs {allowed}")
         self.requested_priority = priority
         self.requested_cpu = cpu
         self.mode = "SCHED_OTHER"

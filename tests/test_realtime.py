@@ -339,10 +339,8 @@ def test_bad_step_is_refused(step_ns):
 
 def test_bad_cpu_is_refused_with_the_allowed_set():
     allowed = sorted(os.sched_getaffinity(0))
-    pacer = RealTimePacer(1_000_000, rt_priority=0, cpu=max(allowed) + 1000)
     with pytest.raises(RealTimeOptionError, match=r"--cpu \d+: this process may run only on CPUs"):
-        pacer.on_start(None)
-    pacer.on_stop()
+        RealTimePacer(1_000_000, rt_priority=0, cpu=max(allowed) + 1000)
 
 
 # --------------------------------------------------------------------------------------------
