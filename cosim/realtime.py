@@ -577,7 +577,7 @@ class RealTimePacer:
             log.missed_cycles[i] = missed
             log.skipped[i] = skipped
         if strict and self.rt_strict is not None and self.deadline_misses >= self.rt_strict and self.aborted is None:
-            self.aborted = (f"--rt-strict {self.rt_strict}: {self.deadline_misses} deadline misses reached; "
+            self.aborted = (f"--rt-strict {self.rt_strict}: stopped at deadline miss {self.deadline_misses}; "
                             f"step {i} (k = {log.step[i] if log is not None else '?'}) finished "
                             f"{(ready_rel - (tick + 1) * self._period_num // self._period_den) / 1e6:.3f} ms "
                             f"after its deadline (period {self.period_ns / 1e6:g} ms)")

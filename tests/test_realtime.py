@@ -205,7 +205,7 @@ def test_rt_strict_aborts_at_the_nth_miss():
     clock = FakeClock()
     pacer = paced(PERIOD, clock, rt_strict=3)
     work = overrun_work(50, {4: 1, 10: 1, 20: 1, 30: 1})
-    with pytest.raises(DeadlineMissError, match=r"--rt-strict 3: 3 deadline misses reached; step 20"):
+    with pytest.raises(DeadlineMissError, match=r"--rt-strict 3: stopped at deadline miss 3; step 20"):
         run_minimal_loop(pacer, clock, work)
     pacer.on_stop()
     assert pacer.deadline_misses == 3 and pacer.steps == 21  # before_step(21) found the 3rd miss and raised
@@ -448,3 +448,18 @@ def test_paced_results_are_bit_identical_to_an_as_fast_as_possible_run(tmp_path)
     for name in result_files:
         assert (fast / name).read_bytes() == (paced_dir / name).read_bytes(), name
     assert json.loads((paced_dir / realtime.TIMING_JSON).read_text())["steps"] == 150
+
+
+def test_uvcosim_run_rt_strict_fails_the_run_and_keeps_the_report(toy_system, tmp_path, capsys):
+    """A period of 2 us (h = 2 ms at RTF 1000) no Python step can meet: every step misses."""
+    from cosim.run_cli import run_main
+    out = tmp_path / "strict"
+    policy = os.sched_getscheduler(0)
+    code = run_main([str(toy_system), "-o", str(out), "--real-time=1000", "--rt-strict", "3", "--timing",
+                     "--rt-priority", "0", "--spin-us", "0"])
+    assert code == 1
+    assert "--rt-strict 3: stopped at deadline miss 3; step 2" in capsys.readouterr().err
+    report = json.loads((out / realtime.TIMING_JSON).read_text())
+    assert report["aborted"].startswith("--rt-strict 3") and report["deadline_misses"] == 3
+    assert report["steps"] == 3
+    assert os.sched_getscheduler(0) == policy and gc.isenabled()  # restored after the failed run

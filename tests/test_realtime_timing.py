@@ -137,7 +137,7 @@ def test_rt_strict_stops_the_run(baseline):
     else:
         assert not result.ok
         message = result.message
-    assert "--rt-strict 2: 2 deadline misses reached; step 8" in message
+    assert "--rt-strict 2: stopped at deadline miss 2; step 8" in message
     assert pacer.steps == 9 and monitor.report()["aborted"] is not None
 
 
