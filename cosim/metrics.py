@@ -16,6 +16,7 @@ Definitions (u in N, t in s, the n = 8 thrusters summed, on the recorded grid t_
 * region reachability (D19): YES iff ``|e_1i(t_k)| < b(t_k) = 1.7 exp(-0.1 t_k) + 0.3`` at every
   recorded step and DOF (eq. 51), with e_1 = eta_true - eta_d (REACH_true) and
   e_1 = eta_meas - eta_d (REACH_meas); the worst ratio max |e_1i| / b, its time and its axis;
+* max and rms of the true tracking error per axis over t >= 50 s (the band has settled);
 * the rms velocity-estimation error ``eta_dot - eta_dot_hat`` over t >= 40 s (after the Nussbaum
   observer's seeking phase, spec 4.4), over the 6 components (m/s and rad/s mixed) and per axis.
 
@@ -64,6 +65,7 @@ DIAGNOSTICS = {
 }
 
 VELOCITY_RMSE_START = 40.0  # s: after the Nussbaum observer's seeking phase (spec 4.4)
+SETTLED_START = 50.0  # s: five time constants of the bound, b(50 s) = 0.311 (eq. 51)
 TRANSIENT_END = 1.0  # s: "over [1 s, Tf]" variants (spec 13)
 WINDOWS = (1.0, 0.1)  # s: the windowed chattering variants (spec 13)
 
@@ -354,8 +356,15 @@ def case_metrics(source, signals: Mapping[str, str] | None = None) -> dict:
         "energy_after_1s_N2s": energy(t[after], u[after]),
         "chattering_tv_after_1s_N": total_variation(u[after]),
         "max_abs_u_N": float(np.max(np.abs(u))) if finite else None,
-        "max_abs_error_true": [float(v) for v in np.max(np.abs(eta - eta_d), axis=0)],
     }
+    # tracking precision once the band has settled (b(50 s) = 0.311): the paper's Fig. 3-4 comparison
+    settled = t >= SETTLED_START - 1e-9 * h
+    if settled.any():
+        e_settled = (eta - eta_d)[settled]
+        result["max_abs_error_true_after_50s"] = [float(v) for v in np.max(np.abs(e_settled), axis=0)]
+        result["rms_error_true_after_50s"] = [float(v) for v in np.sqrt(np.mean(e_settled ** 2, axis=0))]
+    else:
+        result["max_abs_error_true_after_50s"] = result["rms_error_true_after_50s"] = None
     for w in WINDOWS:
         tag = f"{w:g}s".replace(".", "p")
         try:

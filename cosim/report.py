@@ -79,6 +79,14 @@ def _ratio(value, ref) -> str:
     return f"{value / ref:.2f}"
 
 
+def _rms_of(per_axis, axes: slice):
+    """sqrt(mean of squares) of per-axis rms values: the rms over those axes together."""
+    if not per_axis:
+        return None
+    values = np.asarray(per_axis[axes], dtype=float)
+    return float(np.sqrt(np.mean(values ** 2)))
+
+
 def tables_markdown(metrics_doc: Mapping) -> str:
     """Markdown of Tables 1 and 2 (ours beside the paper's) and of the secondary metrics."""
     settings = metrics_doc.get("settings", {})
@@ -125,8 +133,8 @@ def tables_markdown(metrics_doc: Mapping) -> str:
     lines += ["### Secondary metrics", "",
               "| Case | Strategy | worst \\|e\\|/b true (t, axis) | worst \\|e\\|/b meas | Energy [1 s, Tf] (N^2 s) "
               "| TV [1 s, Tf] (N) | C_var 1 s (N^2 s) | C_std 1 s (N s) | C_std 0.1 s (N s) | max \\|u\\| (N) "
-              "| rms eta_dot - estimate, t >= 40 s |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| rms eta_dot - estimate, t >= 40 s | rms position error t >= 50 s (m) | rms attitude error t >= 50 s (rad) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for noise in NOISE_CASES:
         for ctrl in CONTROLLERS:
             m = cases.get(noise, {}).get(ctrl)
@@ -140,7 +148,9 @@ def tables_markdown(metrics_doc: Mapping) -> str:
                 f"{_sci(m.get('worst_ratio_measured'))} | {_sci(m.get('energy_after_1s_N2s'))} | "
                 f"{_sci(m.get('chattering_tv_after_1s_N'))} | {_sci(m.get('chattering_var_w1s_N2s'))} | "
                 f"{_sci(m.get('chattering_std_w1s_Ns'))} | {_sci(m.get('chattering_std_w0p1s_Ns'))} | "
-                f"{_sci(m.get('max_abs_u_N'))} | {_sci(m.get('velocity_rmse_after_40s'))} |")
+                f"{_sci(m.get('max_abs_u_N'))} | {_sci(m.get('velocity_rmse_after_40s'))} | "
+                f"{_sci(_rms_of(m.get('rms_error_true_after_50s'), slice(0, 3)))} | "
+                f"{_sci(_rms_of(m.get('rms_error_true_after_50s'), slice(3, 6)))} |")
     lines.append("")
     return "\n".join(lines)
 

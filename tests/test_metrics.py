@@ -165,7 +165,7 @@ def test_region_violation_true_but_not_measured(tmp_path):
     assert m["worst_ratio_measured_axis"] == "y"
 
 
-def test_velocity_rmse_after_40s(tmp_path):
+def test_velocity_rmse_after_40s_and_settled_error(tmp_path):
     def verr(t):
         e = np.zeros((t.size, 6))
         e[t < 40, :] = 5.0                       # the seeking phase is excluded
@@ -173,8 +173,15 @@ def test_velocity_rmse_after_40s(tmp_path):
         e[t >= 40, 5] = np.where(np.arange((t >= 40).sum()) % 2, 0.04, -0.04)
         return e
 
-    ideal_run(tmp_path, tf=60.0, velocity_error=verr)
+    def offset(t):  # a y error of 0.2 sin(2 pi t) after 50 s: max 0.2, rms 0.2/sqrt(2)
+        e = np.zeros((t.size, 6))
+        e[:, 1] = np.where(t >= 50, 0.2 * np.sin(2 * np.pi * t), 1.5)
+        return e
+
+    ideal_run(tmp_path, tf=60.0, velocity_error=verr, eta_offset=offset)
     m = metrics.case_metrics(tmp_path)
+    assert m["max_abs_error_true_after_50s"] == pytest.approx([0, 0.2, 0, 0, 0, 0], abs=1e-9)
+    assert m["rms_error_true_after_50s"][1] == pytest.approx(0.2 / math.sqrt(2), rel=1e-3)
     assert m["velocity_rmse_after_40s"] == pytest.approx(math.sqrt((0.03 ** 2 + 0.04 ** 2) / 6))
     assert m["velocity_rmse_after_40s_per_axis"] == pytest.approx([0.03, 0, 0, 0, 0, 0.04])
 
