@@ -178,6 +178,34 @@ def test_pitch_approaching_90_deg_stops_with_an_error(fmi_version):
     p.close()
 
 
+def test_recovery_from_a_failed_step_through_an_fmu_state():
+    p = open_plant(2, {"eta0[5]": math.radians(88.9), "eta_dot0[5]": 1.0, "current_enabled": False})
+    saved = p.fmu.getFMUstate()
+    expect_error(p, lambda: p.run(0.1, 0.01), "eta[5]")
+    expect_error(p, lambda: p.step(0.01, p.time), "illegal call", "error")  # error state
+    p.fmu.setFMUstate(saved)  # back to t = 0, step-complete state
+    p.time = 0.0
+    p.set_thrust(np.zeros(8))
+    p.run(0.001, 0.001)  # a single step below the limit works again
+    p.fmu.freeFMUstate(saved)
+    p.close()
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_unknown_value_references_are_errors(fmi_version):
+    p = open_plant(fmi_version)
+    f = p.fmu
+    get_real = f.getReal if fmi_version == 2 else f.getFloat64
+    set_real = f.setReal if fmi_version == 2 else f.setFloat64
+    get_int = f.getInteger if fmi_version == 2 else f.getInt32
+    expect_error(p, lambda: get_real([9999]), "9999")
+    expect_error(p, lambda: set_real([p.vr("eta[1]")], [1.0]), "101", "cannot be set")
+    expect_error(p, lambda: get_int([1]), "value reference 1", "Integer")
+    expect_error(p, lambda: set_real([1999], [0.0]), "1999")
+    assert np.all(np.isfinite(p.outputs()["eta"]))
+    p.close()
+
+
 def test_loading_does_not_log_and_logging_on_reports_events():
     quiet = open_plant(2, instance_name="quiet")
     quiet.run(0.1, 0.01)
