@@ -223,6 +223,8 @@ def locate_keys(text: str) -> dict[tuple, int]:
                 lines[("__duplicate__",) + table] = line
             lines[("__header__",) + table] = line
             lines[table] = line
+            for i in range(1, len(table)):  # [a.b] defines [a] implicitly
+                lines.setdefault(table[:i], line)
             pos = text.index("]", pos) + 1
         else:
             key, pos = _read_key(text, pos)

@@ -204,3 +204,14 @@ def test_fmi3_error_names_the_function_and_log(fmu3_path):
     result = FixedStepAlgorithm(s, 0.01, n_steps=2).run()
     assert result.status == "failed" and result.message.startswith("slave 'plant' at t = 0 s: fmi3")
     assert "returned error" in result.message and "solver_step" in result.message
+
+
+def test_inspect_fmu_lists_grouped_ports(fmu_path, capsys):
+    from cosim.run_cli import inspect_main
+    assert inspect_main([str(fmu_path), "--scalars"]) == 0
+    out = capsys.readouterr().out
+    rows = {line.split()[0]: line.split() for line in out.splitlines() if line.startswith("  ")}
+    assert rows["u"][1:4] == ["input", "8", "N"]
+    assert rows["eta"][1:3] == ["output", "6"] and "m, rad" in " ".join(rows["eta"]) and "state only" in out
+    assert rows["eta0"][1:3] == ["parameter", "6"]
+    assert "eta_meas[6]" in rows  # --scalars lists the FMU's own variables too
