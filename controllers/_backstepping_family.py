@@ -130,8 +130,8 @@ class FilteredBacksteppingSlave(PythonSlave):
         """
         raise NotImplementedError
 
-    def extra_feedback(self, e2: np.ndarray) -> np.ndarray | float:
-        """Terms of v beyond -F_hat - C - b3 e2 - Xi_hat tanh(e2/rho_b) (0 if none)."""
+    def extra_feedback(self, e2: float) -> float:
+        """Terms of v_i beyond -F_hat_i - C_i - b3 e2_i - Xi_hat tanh(e2_i/rho_b), for one DOF (0 if none)."""
         return 0.0
 
     def check_parameters(self):
@@ -155,6 +155,7 @@ class FilteredBacksteppingSlave(PythonSlave):
         self.network = RBFNetwork(p["sigma"])
         self._ff = FF_SIGNS[p["ff_sign"]]
         self._T1 = np.array(p["T1"])
+        self._T1l = self._T1.tolist()
         self._band = [(float(p["rho_0"][i]), float(p["rho_inf"][i]), float(p["mu_rho"][i]), float(p["eps1"][i]))
                       for i in range(6)]
         self._uniform_band = all(b == self._band[0] for b in self._band)
@@ -199,18 +200,22 @@ class FilteredBacksteppingSlave(PythonSlave):
         x1h, x2h = self.inp["x1_hat"], self.inp["x2_hat"]
         held = self._prepare(e1.tolist(), x1m.tolist(), self.inp["x_d_dot"].tolist())
         alphas, Cs, margins = self._alpha_all(t, held)
-        x2c = np.array(self.x2c)
-        x2c_dot = (np.array(alphas) - x2c) / p["theta"]
-        e2 = x2h - x2c
         phi = self.network.phi(x2h + self._T1 * x1h)
         self._cache = (t, held, phi, alphas)
         F_hat = self.W_hat @ phi
-        v = (self._T1 * self._T1 * x1m + self._T1 * x2h + self._ff * x2c_dot - F_hat - np.array(Cs)
-             - p["b3"] * e2 - self.Xi_hat * np.tanh(e2 / p["rho_b"]) + self.extra_feedback(e2))
+        # v per DOF in scalar arithmetic (cheaper than numpy on 6-vectors); s_ff dx2c/dt is the D8 term
+        ff_over_theta = self._ff / p["theta"]
+        b3, rho_b, Xi, extra = p["b3"], p["rho_b"], self.Xi_hat, self.extra_feedback
+        v = []
+        for T1, x1m_i, x2h_i, x2c_i, a_i, C_i, F_i in zip(self._T1l, x1m.tolist(), x2h.tolist(), self.x2c, alphas, Cs,
+                                                          F_hat.tolist()):
+            e2 = x2h_i - x2c_i
+            v.append(T1 * T1 * x1m_i + T1 * x2h_i + ff_over_theta * (a_i - x2c_i) - F_i - C_i - b3 * e2
+                     - Xi * math.tanh(e2 / rho_b) + extra(e2))
         u = self.vehicle.E_pinv_times(x1m, v)
         if not math.isfinite(float(u.sum())):
             check_finite_inputs(self, [q.name for q in self.INPUTS])
-            raise ValueError(f"{self.name}: u is not finite at t = {t} s with finite inputs: v = {v.tolist()}")
+            raise ValueError(f"{self.name}: u is not finite at t = {t} s with finite inputs: v = {v}")
         out = self.out
         out["u"][:] = u
         out["F_hat"][:] = F_hat

@@ -16,8 +16,6 @@ diagnostics with the same performance function (this law does not use it).
 """
 from __future__ import annotations
 
-import numpy as np
-
 from cosim.slave import Parameter
 
 from ._backstepping_family import FilteredBacksteppingSlave
@@ -53,4 +51,6 @@ class BacksteppingController(FilteredBacksteppingSlave):
         return alpha, 0.0, rho - z  # rho - z: diagnostic only, (54) has no barrier
 
     def extra_feedback(self, e2):
-        return -self.p["b4"] * np.sign(e2) * np.abs(e2) ** self.p["bs_gamma2"]
+        """-b4 sig(e2, bs_gamma2) of (55), D9, for one DOF."""
+        sgn = 1.0 if e2 > 0.0 else (-1.0 if e2 < 0.0 else 0.0)
+        return -self.p["b4"] * sgn * abs(e2) ** self.p["bs_gamma2"]

@@ -108,7 +108,7 @@ def J_inv_apply(eta, vec) -> np.ndarray:
     _check_pitch(theta)
     cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
-    a, b, c, p, q, r = vec.tolist()
+    a, b, c, p, q, r = vec.tolist() if isinstance(vec, np.ndarray) else vec
     return np.array([
         cp * ct * a + sp * ct * b - st * c,
         (-sp * cf + cp * st * sf) * a + (cp * cf + sf * st * sp) * b + ct * sf * c,
@@ -169,7 +169,7 @@ class VehicleModel:
         return J_apply(eta, self.MinvB @ u)
 
     def E_pinv_times(self, eta, v) -> np.ndarray:
-        """E(eta)^+ v (thrust, N) for a commanded eta-acceleration v."""
+        """E(eta)^+ v (thrust, N) for a commanded eta-acceleration v (array or list of 6)."""
         return self.BpM @ J_inv_apply(eta, v)
 
 
