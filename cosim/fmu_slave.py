@@ -445,9 +445,7 @@ class FmuSlave(Slave):
     def update_outputs(self, t: float) -> None:
         if not self._initialized:
             # first communication point: inputs at t0 are set in initialization mode
-            self._call("exitInitializationMode")
-            if self.fmi_version == 3:
-                pass  # fmi3: exitInitializationMode enters step mode for co-simulation
+            self._call("exitInitializationMode")  # FMI 3: co-simulation enters step mode here
             self._initialized = True
         status = self._get_outputs()
         if status > 1:
@@ -458,9 +456,8 @@ class FmuSlave(Slave):
 
     def do_step(self, t: float, h: float) -> None:
         status = self._do_step(t, h)
-        if status > 0:
-            if status > 1:
-                raise self._fail(self._names[2], status)
+        if status > 1:  # discard too: the step was not done as asked
+            raise self._fail(self._names[2], status)
         if self.fmi_version == 3 and self._fmu3_flags[1].value:
             raise SlaveError(f"fmi3DoStep asked to terminate the simulation"
                              + (f"; FMU log: {self.log[-1]}" if self.log else ""))

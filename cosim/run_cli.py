@@ -112,6 +112,16 @@ def plot_results(path: str | Path) -> Path:
             names = f.readline().strip().split(",")[1:]
         table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
         t, data = table[:, 0], table[:, 1:]
+    stride = max(1, len(t) // 20000)  # enough points for a PNG, fast on 200 000-row files
+    t, data = t[::stride], data[::stride]
+    units: dict[str, str] = {}
+    meta = path.with_name(path.name + ".meta.json")
+    if meta.is_file():
+        import json
+        try:
+            units = {c["name"]: c.get("unit", "") for c in json.loads(meta.read_text())["columns"]}
+        except (ValueError, KeyError, TypeError):
+            units = {}
     groups: dict[str, list[int]] = {}
     for i, name in enumerate(names):
         groups.setdefault(name.split("[")[0], []).append(i)
@@ -120,7 +130,9 @@ def plot_results(path: str | Path) -> Path:
     for ax, (port, columns) in zip(axes[:, 0], groups.items()):
         for i in columns:
             ax.plot(t, data[:, i], lw=0.8, label=names[i][len(port):] or port)
-        ax.set_ylabel(port, fontsize=8)
+        port_units = list(dict.fromkeys(units.get(names[i], "") for i in columns))
+        unit = ", ".join(u for u in port_units if u)
+        ax.set_ylabel(f"{port} ({unit})" if unit else port, fontsize=8)
         if len(columns) > 1:
             ax.legend(fontsize=6, ncol=min(len(columns), 8), loc="upper right")
         ax.grid(alpha=0.3)
