@@ -470,7 +470,8 @@ class RealTimePacer:
         self._start_rel = 0
         self._first_start_rel = 0
         self._last_ready_rel = 0
-        self._after_step_at = None  # clock at the last after_step, for the ready time of the last step
+        self._after_step_index = -1  # steps started at the last after_step, and its clock: the ready
+        self._after_step_ns = 0      # time of the last step
 
     # -- tick arithmetic (exact integers) ---------------------------------------------------
     def tick_ns(self, j: int) -> int:
@@ -519,15 +520,16 @@ class RealTimePacer:
         release_rel = (tick * self._period_num) // self._period_den
         if self.paced:
             target = self._t0 + release_rel
-            now = self._clock()
-            if now < target:
+            if now < target:  # ``now`` is a few hundred ns old: closing the step is integer arithmetic
                 remaining = target - now - self.spin_ns
                 if remaining > 0:
                     self._sleep(remaining * 1e-9)
                 clock = self._clock
                 while clock() < target:
                     pass
-            start = self._clock()
+                start = self._clock()
+            else:
+                start = now
         else:
             start = now
         start_rel = start - self._t0
@@ -555,46 +557,49 @@ class RealTimePacer:
         tick = self._tick
         self._last_ready_rel = ready_rel
         next_tick = tick + 1
-        missed = 0
-        skipped = 0
+        log = self.log
+        if log is not None:
+            log.ready[i] = ready_rel
         if self.paced:
             passed = -((-ready_rel * self._period_den) // self._period_num)  # ticks T_j < ready
             if passed > self._frontier:
                 missed = passed - self._frontier
                 self._frontier = passed
                 self.missed_cycles += missed
+                if log is not None:
+                    log.missed_cycles[i] = missed  # the log starts zeroed: store only what is not 0
             if ready_rel > (next_tick * self._period_num) // self._period_den:
                 self.deadline_misses += 1
                 if self._skip and passed > next_tick:
                     skipped = passed - next_tick
                     next_tick = passed
                     self.skipped_cycles += skipped
+                    if log is not None:
+                        log.skipped[i] = skipped
+                if strict and self.rt_strict is not None and self.deadline_misses >= self.rt_strict \
+                        and self.aborted is None:
+                    self.aborted = (f"--rt-strict {self.rt_strict}: stopped at deadline miss {self.deadline_misses}; "
+                                    f"step {i} (k = {log.step[i] if log is not None else '?'}) finished "
+                                    f"{(ready_rel - (tick + 1) * self._period_num // self._period_den) / 1e6:.3f} ms "
+                                    f"after its deadline (period {self.period_ns / 1e6:g} ms)")
+                    self._frontier = max(self._frontier, next_tick + 1)
+                    raise DeadlineMissError(self.aborted)
         if next_tick + 1 > self._frontier:
             self._frontier = next_tick + 1  # ticks up to the next step's own tick are accounted
-        log = self.log
-        if log is not None:
-            log.ready[i] = ready_rel
-            log.missed_cycles[i] = missed
-            log.skipped[i] = skipped
-        if strict and self.rt_strict is not None and self.deadline_misses >= self.rt_strict and self.aborted is None:
-            self.aborted = (f"--rt-strict {self.rt_strict}: stopped at deadline miss {self.deadline_misses}; "
-                            f"step {i} (k = {log.step[i] if log is not None else '?'}) finished "
-                            f"{(ready_rel - (tick + 1) * self._period_num // self._period_den) / 1e6:.3f} ms "
-                            f"after its deadline (period {self.period_ns / 1e6:g} ms)")
-            raise DeadlineMissError(self.aborted)
         return next_tick
 
     def after_step(self, k: int, slave_ns=None) -> None:
         """Remember when the step's work ended (only used for the last step of the run)."""
-        self._after_step_at = (self.steps, self._clock())
+        self._after_step_index = self.steps
+        self._after_step_ns = self._clock()
 
     def on_stop(self) -> None:
         """Close the last step, restore the scheduler and the GC. Safe to call twice."""
         if self._stopped or not self._started:
             return
         now = self._clock()
-        if self._after_step_at is not None and self._after_step_at[0] == self.steps:
-            now = self._after_step_at[1]  # the last step completed: its end, not the slaves' terminate
+        if self._after_step_index == self.steps:
+            now = self._after_step_ns  # the last step completed: its end, not the slaves' terminate
         self._stopped = True
         try:
             if self.steps > 0 and self.aborted is None:
