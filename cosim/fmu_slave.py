@@ -284,7 +284,8 @@ class FmuSlave(Slave):
                              "before initialization")
         values = self._coerce(label, value, shape, kind, len(variables) if len(variables) > 1 else _size_of(variables[0]),
                               where)
-        self._pending[tuple(v.name for v in variables)] = (kind, [v.valueReference for v in variables], values)
+        self._pending[tuple(v.name for v in variables)] = (kind, [v.valueReference for v in variables], values,
+                                                           variables[0].type)
 
     @staticmethod
     def _coerce(name, value, shape, kind, size, where) -> list:
@@ -381,13 +382,13 @@ class FmuSlave(Slave):
         self._prepare_exchange()
 
     def _apply_parameters(self) -> None:
-        fmu = self._fmu
         v2 = self.fmi_version == 2
-        for names, (kind, vrs, values) in self._pending.items():
+        for names, (kind, vrs, values, fmi_type) in self._pending.items():
             if kind == "real":
-                self._call("setReal" if v2 else "setFloat64", vrs, values)
-            elif kind == "integer":
-                self._call("setInteger" if v2 else "setInt32", vrs, values)
+                self._call("setReal" if v2 else ("setFloat32" if fmi_type == "Float32" else "setFloat64"), vrs, values)
+            elif kind == "integer":  # FMI 3 has one setter per integer width; enumerations are Int64
+                self._call("setInteger" if v2 else ("setInt64" if fmi_type == "Enumeration" else f"set{fmi_type}"),
+                           vrs, values)
             elif kind == "boolean":
                 self._call("setBoolean", vrs, values)
             elif kind == "string":

@@ -215,3 +215,19 @@ def test_inspect_fmu_lists_grouped_ports(fmu_path, capsys):
     assert rows["eta"][1:3] == ["output", "6"] and "m, rad" in " ".join(rows["eta"]) and "state only" in out
     assert rows["eta0"][1:3] == ["parameter", "6"]
     assert "eta_meas[6]" in rows  # --scalars lists the FMU's own variables too
+
+
+def test_fmi3_integer_and_boolean_parameters_are_applied(fmu3_path, tmp_path):
+    # noise on with two different seeds gives two different measured poses; the same seed, the same
+    results = {}
+    for seed in (3, 3, 4):
+        s = System()
+        plant = s.add(FmuSlave("plant", fmu3_path))
+        plant.set_parameter("noise_enabled", True)
+        plant.set_parameter("seed_noise", seed)
+        probe = _Last(plant)
+        probe.observe = lambda k, t, probe=probe: setattr(probe, "first", np.array(plant.get_output("eta_meas")))
+        assert FixedStepAlgorithm(s, 0.05, n_steps=4, observers=[probe]).run().ok
+        results.setdefault(seed, []).append(probe.first)
+    assert np.array_equal(results[3][0], results[3][1])
+    assert not np.array_equal(results[3][0], results[4][0])
