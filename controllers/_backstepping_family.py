@@ -195,6 +195,21 @@ class FilteredBacksteppingSlave(PythonSlave):
         self.x2c, _, _ = self._alpha_all(t, held)
 
     def evaluate(self, t):
+        try:
+            self._evaluate(t)
+        except OverflowError:  # float ** overflows instead of giving inf: say where it came from
+            raise ValueError(f"{self.name}: arithmetic overflow at t = {t} s: max |e1| = "
+                             f"{np.abs(self.inp['eta_meas'] - self.inp['x_d']).max():.3g}, max |x2_hat| = "
+                             f"{np.abs(self.inp['x2_hat']).max():.3g} (the loop has diverged)") from None
+
+    def advance(self, t, h):
+        try:
+            self._advance(t, h)
+        except OverflowError:
+            raise ValueError(f"{self.name}: controller state overflowed over [{t}, {t + h}] s: max |x2c| = "
+                             f"{max(map(abs, self.x2c)):.3g}, Xi_hat = {self.Xi_hat:.3g} (the loop has diverged)") from None
+
+    def _evaluate(self, t):
         p = self.p
         x1m, e1 = self._held()
         x1h, x2h = self.inp["x1_hat"], self.inp["x2_hat"]
@@ -229,7 +244,7 @@ class FilteredBacksteppingSlave(PythonSlave):
         out["Xi_hat"][0] = self.Xi_hat
         out["max_phi"][0] = float(phi.max())
 
-    def advance(self, t, h):
+    def _advance(self, t, h):
         p = self.p
         x1m, e1 = self._held()
         x1h, x2h = self.inp["x1_hat"], self.inp["x2_hat"]

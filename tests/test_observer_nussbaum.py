@@ -125,3 +125,8 @@ def test_bad_parameters_are_named():
     obs.set_input("u", np.array([np.nan] + [0.0] * 7))
     with pytest.raises(ValueError, match="input 'u' is not finite"):
         obs.do_step(0.0, 0.001)
+    obs = started_observer()
+    obs.set_input("u", np.full(8, 1e300))  # a diverged loop: float ** overflows, reported with the cause
+    with pytest.raises(ValueError, match="overflowed.*max \\|u\\| = 1e\\+300 N"):
+        for k in range(100):
+            obs.do_step(k * 0.001, 0.001)
