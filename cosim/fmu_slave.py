@@ -420,9 +420,11 @@ class FmuSlave(Slave):
         component = self._fmu.component
         if self.fmi_version == 2:
             get_real, set_real, do_step = functions["fmi2GetReal"], functions["fmi2SetReal"], functions["fmi2DoStep"]
-            self._get_outputs = lambda: get_real(component, self._out_vr, self._out_nvr, self._out_ptr)
-            self._set_real = lambda vr, nvr, ptr, n: set_real(component, vr, nvr, ptr)
-            self._do_step = lambda t, h: do_step(component, t, h, 1)
+            # default arguments bind everything once: no attribute lookups per call
+            self._get_outputs = (lambda f=get_real, c=component, vr=self._out_vr, n=self._out_nvr, p=self._out_ptr:
+                                 f(c, vr, n, p))
+            self._set_real = lambda vr, nvr, ptr, n, f=set_real, c=component: f(c, vr, nvr, ptr)
+            self._do_step = lambda t, h, f=do_step, c=component: f(c, t, h, 1)
             self._names = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")
         else:
             from fmpy.fmi3 import fmi3Boolean, fmi3Float64
@@ -431,9 +433,12 @@ class FmuSlave(Slave):
             flags = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
             refs = [ctypes.byref(f) for f in flags]
             self._fmu3_flags = flags
-            self._get_outputs = lambda: get_f(component, self._out_vr, self._out_nvr, self._out_ptr, n_out)
-            self._set_real = lambda vr, nvr, ptr, n: set_f(component, vr, nvr, ptr, n)
-            self._do_step = lambda t, h: do_step(component, t, h, fmi3Boolean(True), *refs)
+            self._get_outputs = (lambda f=get_f, c=component, vr=self._out_vr, n=self._out_nvr, p=self._out_ptr,
+                                 m=n_out: f(c, vr, n, p, m))
+            self._set_real = lambda vr, nvr, ptr, n, f=set_f, c=component: f(c, vr, nvr, ptr, n)
+            true = fmi3Boolean(True)
+            self._do_step = lambda t, h, f=do_step, c=component, a=refs[0], b=refs[1], e=refs[2], d=refs[3]: \
+                f(c, t, h, true, a, b, e, d)
             self._names = ("fmi3GetFloat64", "fmi3SetFloat64", "fmi3DoStep")
 
     def set_input(self, name: str, value: np.ndarray) -> None:
