@@ -11,7 +11,7 @@ def stationary_std_of_noise(h_n=0.01, tau_n=0.5):
     """Std of two cascaded unity-gain first-order sections driven by N(0,1): from the impulse
     response (independent of the FMU's code)."""
     a = np.exp(-h_n / tau_n)
-    k = np.arange(20000)
+    k = np.arange(5000)  # a**5000 = exp(-100): the tail is nothing
     h1 = (1 - a) * a ** k                     # first section
     h2 = np.convolve(h1, h1)[:k.size]         # two in cascade
     return float(np.sqrt(np.sum(h2 ** 2)))
@@ -48,9 +48,13 @@ def test_sensor_noise_statistics():
     assert np.mean(stds) == pytest.approx(expected, rel=0.06)
     # channels are independent streams: sample correlations within 4.5 sigma of 0, where
     # sigma^2 = sum_k rho(k)^2 / N for two independent series with autocorrelation rho
-    x = noise[500:, 0] - noise[500:, 0].mean()
-    rho = np.correlate(x, x, "full")[x.size - 1:][:2000] / np.dot(x, x)
-    sigma = np.sqrt((1 + 2 * np.sum(rho[1:] ** 2)) / x.size)
+    # (rho from the filter's impulse response h2: rho(k) = sum h2[i] h2[i+k] / sum h2^2)
+    a = np.exp(-0.01 / 0.5)
+    h1 = (1 - a) * a ** np.arange(3000)
+    h2 = np.convolve(h1, h1)[:3000]
+    rho = np.array([np.dot(h2[:h2.size - k], h2[k:]) for k in range(1500)]) / np.dot(h2, h2)
+    n = noise.shape[0] - 500
+    sigma = np.sqrt((1 + 2 * np.sum(rho[1:] ** 2)) / n)
     corr = np.corrcoef(noise[500:].T)
     assert np.max(np.abs(corr - np.eye(6))) < 4.5 * sigma, (corr, sigma)
 
