@@ -7,15 +7,12 @@ file), so the loop checks the controller against physics, not against itself.
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
 
 from fmu_plant import VEHICLE_FILE
 from controllers.backstepping import BacksteppingController
-from controllers.conventional_region import ConventionalRegionController
-from controllers.high_gain_observer import HighGainObserver
 from controllers.nussbaum_observer import NussbaumObserver
 from controllers.region_controller import RegionTrackingController
 from controllers.trajectory import ReferenceTrajectory

@@ -1,7 +1,6 @@
 """controllers.conventional_region ((56), D10-D13, proposed gains): u and F_hat against the spec's
 formula, the internal RK4 against scipy, and a closed loop with the high-gain observer (57)."""
 import numpy as np
-import pytest
 from scipy.integrate import solve_ivp
 
 from controllers.conventional_region import ConventionalRegionController

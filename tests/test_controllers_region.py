@@ -65,6 +65,11 @@ def test_H_n_derivative_against_finite_differences(n):
         assert dH_n_ds(n, s, 0.1) == pytest.approx(fd, rel=1e-6, abs=1e-9)
     assert H_n(3, 0.7, 0.1) == pytest.approx(0.6 ** 3 / 6)
     assert H_n(2, -0.05, 0.1) == 0.0
+    ctl = make()  # the controller's inlined H1 sign, H2 sign, z = H3 are these H_n
+    for e in np.linspace(-1.5, 1.5, 31):
+        H1s, H2s, z, _ = ctl.prepare_dof(0, e, 0.0, 0.0)
+        assert (H1s, H2s, z) == pytest.approx((H_n(1, e, 0.1) * np.sign(e), H_n(2, e, 0.1) * np.sign(e), H_n(3, e, 0.1)),
+                                              rel=1e-12, abs=1e-15)
 
 
 def test_z_below_rho_iff_error_inside_the_band():
