@@ -676,7 +676,7 @@ class TimingMonitor:
     def after_step(self, k: int, slave_ns) -> None:
         log = self.pacer.log
         i = self.pacer.steps - 1
-        if log is None or i < 0:
+        if log is None or i < 0 or slave_ns is None:  # None: the loop did not time its slaves
             return
         if log.n_slaves != len(slave_ns):
             self._resize_slaves(len(slave_ns))

@@ -463,3 +463,41 @@ def test_uvcosim_run_rt_strict_fails_the_run_and_keeps_the_report(toy_system, tm
     assert report["aborted"].startswith("--rt-strict 3") and report["deadline_misses"] == 3
     assert report["steps"] == 3
     assert os.sched_getscheduler(0) == policy and gc.isenabled()  # restored after the failed run
+
+
+def test_the_log_is_allocated_once_for_the_announced_number_of_steps():
+    """With the algorithm's n_steps known, no per-step array is ever reallocated during the run."""
+    from cosim.algorithm import FixedStepAlgorithm
+    from cosim.system import System
+    from cosim.toy_slaves import Accumulator, Constant
+    system = System()
+    system.add(Constant("c", value=1.0))
+    system.add(Accumulator("acc"))
+    system.connect("c.y", "acc.u")
+    pacer = RealTimePacer(1_000_000, real_time_factor=None)
+    monitor = TimingMonitor(pacer)
+    algorithm = FixedStepAlgorithm(system, 0.001, n_steps=6000, hooks=[monitor, pacer])  # order does not matter
+    seen = {}
+
+    class Spy:
+        def on_start(self, algorithm):
+            seen["arrays"] = [id(a) for a in (pacer.log.start, pacer.log.ready, pacer.log.slave_ns)]
+
+    algorithm.hooks.append(Spy())
+    assert algorithm.run().ok
+    assert pacer.log.capacity == 6001
+    assert [id(a) for a in (pacer.log.start, pacer.log.ready, pacer.log.slave_ns)] == seen["arrays"]
+    report = monitor.report()
+    assert report["steps"] == 6000 and list(report["exec_ns"]["slaves"]) == ["c", "acc"]
+    assert (monitor.columns()["exec_acc_ns"] > 0).all()
+
+
+def test_monitor_ignores_a_loop_that_does_not_time_its_slaves():
+    clock = FakeClock()
+    pacer = paced(1_000_000, clock)
+    monitor = TimingMonitor(pacer)
+    monitor.on_start(None)
+    pacer.before_step(0)
+    monitor.after_step(0, None)
+    pacer.on_stop()
+    assert monitor.report()["steps"] == 1
