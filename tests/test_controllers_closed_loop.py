@@ -141,7 +141,8 @@ def summarise(log, label):
     ratio = np.abs(log["e_true"][:n]).max(axis=1) / band(t)
     k = int(ratio.argmax())
     u = log["u"][:n]
-    print(f"\n{label}: {n} points, max |e_i|/b(t) = {ratio.max():.4f} at t = {t[k]:.3f} s, "
+    late = ratio[t > 10.0].max() if t[-1] > 10.0 else float("nan")
+    print(f"\n{label}: {n} points, max |e_i|/b(t) = {ratio.max():.4f} at t = {t[k]:.3f} s ({late:.4f} after 10 s), "
           f"u in [{u.min():.1f}, {u.max():.1f}] N, min(rho - z) = {log['min_margin']:.3g}, "
           f"barrier violations = {log['violations']}, max |eta_dot - eta_dot_hat| over the last 5 s = "
           f"{np.abs(log['vel_err'][:n][t > t[-1] - 5]).max():.3g}")
