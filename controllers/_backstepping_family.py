@@ -36,7 +36,7 @@ import numpy as np
 
 from cosim.slave import Input, Output, Parameter, PythonSlave
 
-from ._common import (check_finite_inputs, load_model_of, require_positive, rk4_forced_decay,
+from ._common import (check_finite_inputs, load_model_of, require_positive, rk4_decay_step,
                       substep_parameter, substeps, vehicle_parameters)
 from .rbf import RBFNetwork, rk4_linear_factors
 
@@ -173,6 +173,13 @@ class FilteredBacksteppingSlave(PythonSlave):
     def _prepare(self, e1, x1m, xdd):
         return [self.prepare_dof(i, e1[i], x1m[i], xdd[i]) for i in range(6)]
 
+    def _alpha_values(self, t, held):
+        """alpha_c of all DOFs at time t (list): what the filter's RK4 stages need."""
+        if self._uniform_band:
+            rho, rho_dot = performance_function(t, *self._band[0])
+            return [self.alpha_dof(k, rho, rho_dot)[0] for k in held]
+        return [self.alpha_dof(k, *performance_function(t, *self._band[i]))[0] for i, k in enumerate(held)]
+
     def _alpha_all(self, t, held):
         """alpha_c, C and rho - z of all DOFs at time t (lists), from the held per-DOF tuples."""
         if self._uniform_band:  # the usual case: one performance function for all DOFs
@@ -254,7 +261,7 @@ class FilteredBacksteppingSlave(PythonSlave):
         else:
             phi = self.network.phi(x2h + self._T1 * x1h)  # constant over the step: its inputs are held
             held = self._prepare(e1.tolist(), x1m.tolist(), self.inp["x_d_dot"].tolist())
-            a_next, _, _ = self._alpha_all(t, held)
+            a_next = self._alpha_values(t, held)
         x2hl = x2h.tolist()
         inv_theta = 1.0 / p["theta"]
         Gamma1, beta1, Gamma2, beta2, rho_b = p["Gamma1"], p["beta1"], p["Gamma2"], p["beta2"], p["rho_b"]
@@ -265,8 +272,8 @@ class FilteredBacksteppingSlave(PythonSlave):
         for k in range(n):
             ts = t + k * hs
             a_start = a_next
-            a_mid, _, _ = self._alpha_all(ts + half, held)
-            a_end, _, _ = self._alpha_all(ts + hs, held)
+            a_mid = self._alpha_values(ts + half, held)
+            a_end = self._alpha_values(ts + hs, held)
             a_next = a_end
             r1 = r2 = r3 = r4 = 0.0  # stage values of sum_i e2_i tanh(e2_i / rho_b), for Xi_hat
             for i in range(6):
@@ -281,12 +288,12 @@ class FilteredBacksteppingSlave(PythonSlave):
                 k4 = (a_end[i] - y4) * inv_theta
                 self.x2c[i] = x2c + hs / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
                 e1s, e2s, e3s, e4s = x2h_i - x2c, x2h_i - y2, x2h_i - y3, x2h_i - y4
-                g[i], _ = rk4_forced_decay(gi, beta1, Gamma1 * e1s, Gamma1 * e2s, Gamma1 * e3s, Gamma1 * e4s, hs)
+                g[i] = rk4_decay_step(gi, beta1, Gamma1 * e1s, Gamma1 * e2s, Gamma1 * e3s, Gamma1 * e4s, hs)
                 r1 += e1s * math.tanh(e1s / rho_b)
                 r2 += e2s * math.tanh(e2s / rho_b)
                 r3 += e3s * math.tanh(e3s / rho_b)
                 r4 += e4s * math.tanh(e4s / rho_b)
-            self.Xi_hat, _ = rk4_forced_decay(self.Xi_hat, beta2, Gamma2 * r1, Gamma2 * r2, Gamma2 * r3, Gamma2 * r4, hs)
+            self.Xi_hat = rk4_decay_step(self.Xi_hat, beta2, Gamma2 * r1, Gamma2 * r2, Gamma2 * r3, Gamma2 * r4, hs)
             c *= decay_factor
         self.W_hat *= c
         self.W_hat += np.outer(g, phi)

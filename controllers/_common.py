@@ -57,17 +57,14 @@ def check_finite_inputs(slave, names):
             raise ValueError(f"{slave.name}: input {name!r} is not finite: {value.tolist()}")
 
 
-def rk4_forced_decay(y: float, rate: float, a1: float, a2: float, a3: float, a4: float, h: float):
+def rk4_decay_step(y: float, rate: float, a1: float, a2: float, a3: float, a4: float, h: float) -> float:
     """Classical RK4 step of dy/dt = a(t) - rate*y with a given at the four stage points.
 
-    a(t) must not depend on y (a2, a3 are both at t + h/2 but may differ through other stage
-    states). Returns (y(t+h), (y1, y2, y3, y4)): the stage values, which drive the ODEs that read y.
+    a(t) must not depend on y; a2 and a3 are both at t + h/2 but may differ through other stage
+    states (e.g. e2 at the filter's stages). Returns y(t + h).
     """
     k1 = a1 - rate * y
-    y2 = y + 0.5 * h * k1
-    k2 = a2 - rate * y2
-    y3 = y + 0.5 * h * k2
-    k3 = a3 - rate * y3
-    y4 = y + h * k3
-    k4 = a4 - rate * y4
-    return y + h / 6.0 * (k1 + 2.0 * (k2 + k3) + k4), (y, y2, y3, y4)
+    k2 = a2 - rate * (y + 0.5 * h * k1)
+    k3 = a3 - rate * (y + 0.5 * h * k2)
+    k4 = a4 - rate * (y + h * k3)
+    return y + h / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
