@@ -501,3 +501,29 @@ def test_monitor_ignores_a_loop_that_does_not_time_its_slaves():
     monitor.after_step(0, None)
     pacer.on_stop()
     assert monitor.report()["steps"] == 1
+
+
+@pytest.mark.parametrize("nice_allowed", [True, False])
+def test_scheduler_falls_back_when_sched_fifo_is_refused(monkeypatch, nice_allowed):
+    """An unprivileged container: SCHED_FIFO refused (EPERM), then nice -10 allowed or refused."""
+    def refuse_fifo(pid, policy, param):
+        raise PermissionError(1, "Operation not permitted")
+
+    calls = []
+
+    def setpriority(which, who, value):
+        calls.append(value)
+        if not nice_allowed and value < 0:
+            raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse_fifo)
+    monkeypatch.setattr(os, "setpriority", setpriority)
+    setting = realtime.SchedulerSetting(priority=50, cpu=None)
+    setting.apply()
+    setting.restore()
+    assert setting.refused[0] == "SCHED_FIFO 50: Operation not permitted"
+    if nice_allowed:
+        assert setting.mode == "nice" and setting.nice == realtime.FALLBACK_NICE
+        assert calls == [realtime.FALLBACK_NICE, os.getpriority(os.PRIO_PROCESS, 0)]  # set, then restored
+    else:
+        assert setting.mode == "SCHED_OTHER" and setting.refused[1] == "nice -10: Permission denied"
