@@ -1,4 +1,4 @@
-"""Pieces shared by the observer and controller slaves: vehicle parameters, sub-stepping, sig()."""
+"""Pieces shared by the observer and controller slaves: vehicle parameters, sub-stepping, checks, RK4."""
 from __future__ import annotations
 
 import math
@@ -42,11 +42,6 @@ def require_positive(slave, *names):
         value = np.asarray(slave.p[name])
         if not np.all(value > 0):
             raise ValueError(f"{slave.name}: parameter {name!r} = {slave.p[name]!r} must be > 0")
-
-
-def sig(x: np.ndarray, p: float) -> np.ndarray:
-    """sig(x, p) = sign(x) |x|^p element-wise, the paper's [x]^p; sign(0) = 0."""
-    return np.sign(x) * np.abs(x) ** p
 
 
 def check_finite_inputs(slave, names):
