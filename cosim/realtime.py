@@ -265,12 +265,12 @@ class SchedulerSetting:
         self.affinity: list[int] | None = None
         self.timer_slack_ns: int | None = None
         self._saved: dict[str, Any] = {}
-        self._applied = False
+        self.applied = False
 
     def apply(self) -> None:
-        if self._applied:
+        if self.applied:
             return
-        self._applied = True
+        self.applied = True
         if self.requested_cpu is not None and hasattr(os, "sched_setaffinity"):
             allowed = sorted(os.sched_getaffinity(0))
             if self.requested_cpu not in allowed:
@@ -703,8 +703,10 @@ class TimingMonitor:
     def columns(self) -> dict[str, np.ndarray]:
         """The per-step table (also the CSV), over the steps that finished."""
         pacer, log = self.pacer, self.pacer.log
+        if log is None:  # the run stopped before on_start (e.g. a slave's setup failed)
+            log = StepLog(0, 0)
         n = pacer.steps if pacer._stopped else max(pacer.steps - 1, 0)
-        n = min(n, log.capacity) if log is not None else 0
+        n = min(n, log.capacity)
         cols = {
             "step": log.step[:n].copy(), "release_ns": log.release[:n].copy(),
             "start_ns": log.start[:n].copy(), "ready_ns": log.ready[:n].copy(),
@@ -725,7 +727,9 @@ class TimingMonitor:
 
     def _ticks(self, n: int) -> np.ndarray:
         """Tick index of each step: its index plus the cycles skipped before it."""
-        skipped_before = np.concatenate([[0], np.cumsum(self.pacer.log.skipped[: max(n - 1, 0)])])
+        if n == 0:
+            return np.zeros(0, dtype=np.int64)
+        skipped_before = np.concatenate([[0], np.cumsum(self.pacer.log.skipped[: n - 1])])
         return np.arange(n, dtype=np.int64) + skipped_before[:n]
 
     def report(self) -> dict:
@@ -746,14 +750,15 @@ class TimingMonitor:
             "overrun_policy": pacer.overrun if paced else None,
             "spin_ns": pacer.spin_ns if paced else None,
             "rt_strict": pacer.rt_strict,
-            "scheduler": pacer.scheduler.mode if paced else "not changed (free-running)",
+            "scheduler": (pacer.scheduler.mode if pacer.scheduler.applied else "not changed (no step ran)")
+                         if paced else "not changed (free-running)",
             "scheduler_detail": pacer.scheduler.describe() if paced else None,
             "gc_paused": pacer.gc_was_paused,
             "clock": "time.monotonic_ns",
             "clock_resolution_ns": time.get_clock_info("monotonic").resolution * 1e9,
             "steps": n,
             "steps_started": pacer.steps,
-            "aborted": pacer.aborted,
+            "aborted": pacer.aborted if (pacer.aborted or pacer.steps) else "the run stopped before its first step",
             "lateness_ns": _stats(lateness, ("p50", "p99", "p99_9", "max", "mean")) if paced else None,
             "exec_ns": {
                 "total": _stats(exec_total, ("p50", "p99", "max", "mean")),

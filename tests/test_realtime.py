@@ -527,3 +527,16 @@ def test_scheduler_falls_back_when_sched_fifo_is_refused(monkeypatch, nice_allow
         assert calls == [realtime.FALLBACK_NICE, os.getpriority(os.PRIO_PROCESS, 0)]  # set, then restored
     else:
         assert setting.mode == "SCHED_OTHER" and setting.refused[1] == "nice -10: Permission denied"
+
+
+def test_a_run_that_fails_in_setup_still_gets_a_report(tmp_path, capsys):
+    from cosim.run_cli import run_main
+    system = tmp_path / "fails.toml"
+    system.write_text('[simulation]\nstep = 0.001\nstop = 0.1\n\n[slaves.f]\npython = "cosim.toy_slaves:FailAt"\n'
+                      'parameters = { phase = "bogus" }\n')
+    code = run_main([str(system), "-o", str(tmp_path / "out"), "--real-time", "--timing-steps"])
+    assert code == 1
+    report = json.loads((tmp_path / "out" / realtime.TIMING_JSON).read_text())
+    assert report["steps"] == 0 and report["aborted"] == "the run stopped before its first step"
+    assert report["scheduler"] == "not changed (no step ran)" and report["lateness_ns"] is None
+    assert "error: timing report" not in capsys.readouterr().err
