@@ -13,12 +13,15 @@ is measured four ways, interleaved, in one run on this machine:
   order, same transfers, the same CSV rows written the same way), no generic machinery.
 
 A per-step clock hook (one ``monotonic_ns`` and one array store per step, ~0.1 us) gives the
-per-step times of the first two and of the hand-written loop alike. The hand-written loop's
-result files are compared byte for byte with the master's, which shows they do the same work.
+per-step times of the first two and of the hand-written loop alike, and the thread's CPU time.
+The hand-written loop's result files are compared byte for byte with the master's, which shows
+they do the same work. On a shared machine the speed moves between rounds by more than the
+master's overhead, so the overhead is printed three ways: the fastest round of each variant (the
+least disturbed), and the median of the within-round ratios of wall time and of CPU time.
 
 Prints figures and ratios; asserts nothing about speed. Usage::
 
-    python benchmarks/bench_loop.py [--steps 3000] [--repeats 5]
+    python benchmarks/bench_loop.py [--steps 2000] [--repeats 9]
 """
 from __future__ import annotations
 
@@ -69,20 +72,31 @@ def machine_description() -> str:
             f"load average {load:.2f} at start")
 
 
+WARMUP = 50  # steps left out at the start of every run
+
+
 class StepClock:
-    """Hook: the monotonic clock at each ``before_step`` (preallocated), and at the last ``after_step``."""
+    """Hook: the monotonic clock at each ``before_step`` (preallocated) and at the last ``after_step``;
+    the thread's CPU time from step WARMUP to the end (time preempted by other processes excluded)."""
 
     def __init__(self, n_steps: int):
         self.at = np.zeros(n_steps + 1, dtype=np.int64)
+        self.last = n_steps - 1
+        self.cpu0 = self.cpu1 = 0
 
     def before_step(self, k: int) -> None:
         self.at[k] = time.monotonic_ns()
+        if k == WARMUP:
+            self.cpu0 = time.thread_time_ns()
 
     def after_step(self, k: int, slave_ns) -> None:
         self.at[k + 1] = time.monotonic_ns()
+        if k == self.last:
+            self.cpu1 = time.thread_time_ns()
 
-    def per_step_ns(self) -> np.ndarray:
-        return np.diff(self.at)
+    def result(self) -> tuple[np.ndarray, float]:
+        """Wall time of each step after the warm-up [ns], and the mean CPU time per step [ns]."""
+        return np.diff(self.at)[WARMUP:], (self.cpu1 - self.cpu0) / (self.last + 1 - WARMUP)
 
 
 def load(steps: int):
@@ -112,7 +126,7 @@ def run_master(steps: int, out: Path | None, timing: bool = False):
     result = algorithm.run()
     if not result.ok:
         raise SystemExit(f"bench_loop: the master's run failed: {result.message}")
-    return (monitor.report() if timing else None), (None if timing else clock.per_step_ns())
+    return (monitor.report() if timing else None), (None if timing else clock.result())
 
 
 class HandRecorder:
@@ -157,7 +171,7 @@ class HandRecorder:
         self.file.close()
 
 
-def run_hand_written(steps: int, out: Path) -> np.ndarray:
+def run_hand_written(steps: int, out: Path) -> tuple[np.ndarray, float]:
     """The proposed loop in straight-line code: the wiring of proposed.toml, called directly."""
     loaded = load(steps)
     s = loaded.settings
@@ -192,8 +206,11 @@ def run_hand_written(steps: int, out: Path) -> np.ndarray:
             for r in recorders:
                 r.observe(k, t)
 
+        last = s.n_steps - 1
         for k in range(s.n_steps):
             at[k] = time.monotonic_ns()
+            if k == WARMUP:
+                cpu0 = time.thread_time_ns()
             t = t0 + k * h
             evaluate(k, t)
             trajectory.do_step(t, h)
@@ -201,13 +218,15 @@ def run_hand_written(steps: int, out: Path) -> np.ndarray:
             observer.do_step(t, h)
             controller.do_step(t, h)
             at[k + 1] = time.monotonic_ns()
+            if k == last:
+                cpu1 = time.thread_time_ns()
         evaluate(s.n_steps, t0 + s.n_steps * h)
     finally:
         for r in recorders:
             r.close()
         for slave in order:
             slave.terminate()
-    return np.diff(at)
+    return np.diff(at)[WARMUP:], (cpu1 - cpu0) / (s.n_steps - WARMUP)
 
 
 def same_rows(a: Path, b: Path) -> bool:
@@ -224,18 +243,20 @@ def us(ns: float) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--steps", type=int, default=3000, help="communication steps per run (h = 1 ms)")
-    parser.add_argument("--repeats", type=int, default=5, help="runs of each variant, interleaved")
+    parser.add_argument("--steps", type=int, default=2000, help="communication steps per run (h = 1 ms)")
+    parser.add_argument("--repeats", type=int, default=9, help="runs of each variant, interleaved")
     args = parser.parse_args(argv)
-    if args.steps < 10 or args.repeats < 1:
-        parser.error(f"--steps {args.steps} must be >= 10 and --repeats {args.repeats} >= 1")
+    if args.steps < 2 * WARMUP or args.repeats < 1:
+        parser.error(f"--steps {args.steps} must be >= {2 * WARMUP} and --repeats {args.repeats} >= 1")
     print("bench_loop: as-fast-as-possible cost per communication step, proposed loop (h = 1 ms)")
     print(f"machine: {machine_description()}")
-    print(f"{args.repeats} rounds; each round runs every variant once ({args.steps} steps, the first 50 left out as "
-          f"warm-up), in a rotated order; figures are medians over the rounds of each run's per-step median, "
-          f"ratios are taken within a round\n")
+    print(f"{args.repeats} rounds; each round runs every variant once ({args.steps} steps, the first {WARMUP} left "
+          f"out as warm-up), in a rotated order. 'wall p50': the run's per-step median of the wall clock; "
+          f"'CPU': the thread's CPU time per step (time spent preempted by other processes excluded). "
+          f"Figures are medians over the rounds; ratios are taken within a round\n")
     variants = ("master", "bare", "hand")
-    runs = {v: [] for v in variants}
+    wall = {v: [] for v in variants}
+    cpu = {v: [] for v in variants}
     timed = []
     identical = True
     with tempfile.TemporaryDirectory() as tmp:
@@ -247,32 +268,42 @@ def main(argv=None) -> int:
             todo = todo[rep % len(todo):] + todo[:rep % len(todo)]
             for variant in todo:
                 if variant == "master":
-                    runs["master"].append(run_master(args.steps, tmp / "m")[1][50:])
+                    per_step, per_step_cpu = run_master(args.steps, tmp / "m")[1]
                 elif variant == "bare":
-                    runs["bare"].append(run_master(args.steps, None)[1][50:])
+                    per_step, per_step_cpu = run_master(args.steps, None)[1]
                 elif variant == "hand":
-                    runs["hand"].append(run_hand_written(args.steps, tmp / "h")[50:])
+                    per_step, per_step_cpu = run_hand_written(args.steps, tmp / "h")
                 else:
                     timed.append(run_master(args.steps, tmp / "t", timing=True)[0])
+                    continue
+                wall[variant].append(per_step)
+                cpu[variant].append(per_step_cpu)
             for spec in load(10).records:
                 identical &= same_rows(tmp / "m" / spec.file, tmp / "h" / spec.file)
-    p50 = {v: np.array([np.median(r) for r in runs[v]]) for v in variants}
-    mean = {v: np.array([np.mean(r) for r in runs[v]]) for v in variants}
-    p99 = {v: np.array([np.percentile(r, 99) for r in runs[v]]) for v in variants}
+    p50 = {v: np.array([np.median(r) for r in wall[v]]) for v in variants}
+    p99 = {v: np.array([np.percentile(r, 99) for r in wall[v]]) for v in variants}
+    cpu = {v: np.array(cpu[v]) for v in variants}
     med = {v: float(np.median(p50[v])) for v in variants}
-    print(f"{'variant':<30}{'p50 us':>9}{'(min..max over rounds)':>24}{'mean us':>9}{'p99 us':>9}")
+    print(f"{'variant':<30}{'wall p50 us':>12}{'(rounds min..max)':>20}{'wall p99':>10}{'CPU us':>9}{'(rounds min..max)':>20}")
     for label, key in (("master (uvcosim run loop)", "master"), ("master, no recording", "bare"),
                        ("hand-written loop", "hand")):
         spread = f"({us(p50[key].min()).strip()}..{us(p50[key].max()).strip()})"
-        print(f"{label:<30}{us(med[key]):>9}{spread:>24}{us(np.median(mean[key])):>9}{us(np.median(p99[key])):>9}")
-    ratio = p50["master"] / p50["hand"] - 1
-    overhead_med = float(np.median(ratio))
-    recording = float(np.median(p50["master"] - p50["bare"]))
+        cspread = f"({us(cpu[key].min()).strip()}..{us(cpu[key].max()).strip()})"
+        print(f"{label:<30}{us(med[key]):>12}{spread:>20}{us(np.median(p99[key])):>10}"
+              f"{us(np.median(cpu[key])):>9}{cspread:>20}")
+    ratio_wall = p50["master"] / p50["hand"] - 1
+    ratio_cpu = cpu["master"] / cpu["hand"] - 1
+    overhead_med = float(np.median(ratio_wall))
+    overhead_cpu = float(np.median(ratio_cpu))
     print(f"\nresult files of the hand-written loop byte-identical to the master's: {'yes' if identical else 'NO'}")
-    print(f"recording (master minus master without recorders, same round): {us(recording).strip()} us per step")
-    print(f"master overhead over the hand-written loop (same round): {100 * overhead_med:+.1f} % "
-          f"(rounds: {', '.join(f'{100 * r:+.1f}' for r in ratio)} %), "
-          f"{us(float(np.median(p50['master'] - p50['hand']))).strip()} us per step")
+    print(f"recording (master minus master without recorders, same round): wall p50 "
+          f"{us(float(np.median(p50['master'] - p50['bare']))).strip()} us, CPU "
+          f"{us(float(np.median(cpu['master'] - cpu['bare']))).strip()} us per step")
+    overhead_min = min(p50["master"]) / min(p50["hand"]) - 1
+    print(f"master overhead, fastest round of each (the least disturbed runs): wall p50 {100 * overhead_min:+.1f} %")
+    print(f"master overhead over the hand-written loop (same round): wall p50 {100 * overhead_med:+.1f} % "
+          f"(rounds {', '.join(f'{100 * r:+.1f}' for r in ratio_wall)}); CPU {100 * overhead_cpu:+.1f} % "
+          f"(rounds {', '.join(f'{100 * r:+.1f}' for r in ratio_cpu)})")
 
     # split per slave from the timing monitor (its own clock reads add ~0.1 us per slave per step)
     slaves = list(timed[0]["exec_ns"]["slaves"])
@@ -291,8 +322,11 @@ def main(argv=None) -> int:
     verdict = "met" if med["master"] <= TARGET_STEP_US * 1e3 else \
         f"MISSED by {med['master'] / (TARGET_STEP_US * 1e3):.1f}x"
     print(f"  full proposed loop <= {TARGET_STEP_US:g} us per step (median): {us(med['master']).strip()} us -> {verdict}")
-    verdict = "met" if overhead_med <= TARGET_OVERHEAD else "MISSED"
-    print(f"  master overhead <= {100 * TARGET_OVERHEAD:g} % over the hand-written loop: {100 * overhead_med:+.1f} % -> {verdict}")
+    for label, value in (("fastest rounds, wall p50", overhead_min), ("same round, wall p50", overhead_med),
+                         ("same round, CPU", overhead_cpu)):
+        verdict = "met" if value <= TARGET_OVERHEAD else "MISSED"
+        print(f"  master overhead <= {100 * TARGET_OVERHEAD:g} % over the hand-written loop ({label}): "
+              f"{100 * value:+.1f} % -> {verdict}")
     return 0
 
 
