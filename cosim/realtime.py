@@ -423,13 +423,17 @@ class RealTimePacer:
                  sleep: Callable[[float], None] = time.sleep):
         if isinstance(step_ns, bool) or not isinstance(step_ns, (int, np.integer)) or step_ns <= 0:
             raise RealTimeOptionError(f"communication step {step_ns!r} ns: expected a positive integer number of ns")
-        if real_time_factor is not None and not (math.isfinite(real_time_factor) and real_time_factor > 0):
+        if real_time_factor is not None and (isinstance(real_time_factor, bool)
+                                             or not isinstance(real_time_factor, (int, float, np.floating))
+                                             or not (math.isfinite(real_time_factor) and real_time_factor > 0)):
             raise RealTimeOptionError(f"--real-time={real_time_factor!r}: the real-time factor must be a finite number > 0")
         if overrun not in ("catchup", "skip"):
             raise RealTimeOptionError(f"--overrun {overrun!r}: expected 'catchup' or 'skip'")
-        if not (math.isfinite(spin_us) and spin_us >= 0):
+        if isinstance(spin_us, bool) or not isinstance(spin_us, (int, float, np.floating)) \
+                or not (math.isfinite(spin_us) and spin_us >= 0):
             raise RealTimeOptionError(f"--spin-us {spin_us!r}: expected a finite number >= 0")
-        if rt_strict is not None and (isinstance(rt_strict, bool) or int(rt_strict) != rt_strict or rt_strict < 1):
+        if rt_strict is not None and (isinstance(rt_strict, bool) or not isinstance(rt_strict, (int, np.integer))
+                                      or rt_strict < 1):
             raise RealTimeOptionError(f"--rt-strict {rt_strict!r}: expected an integer >= 1")
         self.step_ns = int(step_ns)
         self.paced = real_time_factor is not None

@@ -337,6 +337,17 @@ def test_bad_step_is_refused(step_ns):
         RealTimePacer(step_ns)
 
 
+@pytest.mark.parametrize("options, message", [
+    ({"real_time_factor": "2"}, r"--real-time='2'"), ({"real_time_factor": -1.0}, r"--real-time=-1.0"),
+    ({"real_time_factor": float("inf")}, r"--real-time=inf"), ({"spin_us": "5"}, r"--spin-us '5'"),
+    ({"spin_us": float("nan")}, r"--spin-us nan"), ({"rt_strict": 2.5}, r"--rt-strict 2.5"),
+    ({"rt_strict": 0}, r"--rt-strict 0"), ({"overrun": "drop"}, r"--overrun 'drop'"),
+])
+def test_bad_pacer_arguments_from_python_name_the_value(options, message):
+    with pytest.raises(RealTimeOptionError, match=message):
+        RealTimePacer(1_000_000, **options)
+
+
 def test_bad_cpu_is_refused_with_the_allowed_set():
     allowed = sorted(os.sched_getaffinity(0))
     with pytest.raises(RealTimeOptionError, match=r"--cpu \d+: this process may run only on CPUs"):
