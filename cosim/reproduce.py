@@ -187,6 +187,16 @@ def _vehicle_name() -> str:
         return "RexROV"
 
 
+def _plant_parameter(system_file: Path, name: str):
+    """A plant parameter as the system file sets it (None if it does not), for the settings record."""
+    import tomllib
+    try:
+        with open(system_file, "rb") as f:
+            return tomllib.load(f).get("slaves", {}).get("plant", {}).get("parameters", {}).get(name)
+    except (OSError, tomllib.TOMLDecodeError):
+        return None
+
+
 class Progress:
     """One status line on a TTY (rewritten in place); one line per event otherwise."""
 
@@ -342,7 +352,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
     doc = {"settings": {"tf": args.tf, "step": args.step, "seed_current": args.seed_current,
-                        "seed_noise": args.seed_noise, "vehicle": _vehicle_name(), "current_enabled": True,
+                        "seed_noise": args.seed_noise, "vehicle": _vehicle_name(),
+                        "current_enabled": _plant_parameter(cases[0].system_file, "current_enabled"),
                         "wall_time_s": round(time.monotonic() - t0, 1)},
            "cases": {}}
     failed = []

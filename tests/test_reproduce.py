@@ -86,6 +86,7 @@ def test_a_failed_case_does_not_lose_the_others(tmp_path, monkeypatch, capsys):
     doc = json.loads((out / "metrics.json").read_text())
     assert set(doc["settings"]) >= {"tf", "step", "seed_current", "seed_noise", "vehicle"}
     assert doc["settings"]["tf"] == 2.0 and doc["settings"]["step"] == 0.001
+    assert doc["settings"]["current_enabled"] is True  # as cosim/systems/*.toml set it
     assert set(doc["cases"]) == {"without_noise", "with_noise"}
     assert doc["failed"] == ["with_noise/backstepping"]
     failed = doc["cases"]["with_noise"]["backstepping"]
