@@ -63,6 +63,8 @@ STALL_PERIODS = 5
 ROLLING_WINDOW_S = 1.0
 #: How many stalls timing.json lists individually (the count is always complete).
 MAX_LISTED_STALLS = 20
+#: How many of the slowest steps timing.json lists with their split.
+MAX_LISTED_WORST = 10
 TIMING_JSON = "timing.json"
 TIMING_STEPS_CSV = "timing_steps.csv"
 SCHEMA = "uvcosim.timing/1"
@@ -790,6 +792,13 @@ class TimingMonitor:
                                           for s in idx[:MAX_LISTED_STALLS]]}
         else:
             report["stalls"] = None
+        # the slowest steps with who took the time: finds a periodic flush or a slave's hiccup
+        worst = np.argsort(exec_total, kind="stable")[::-1][:MAX_LISTED_WORST]
+        report["worst_steps"] = [
+            {"step": int(cols["step"][w]), "exec_total_ns": int(exec_total[w]),
+             "master_ns": int(cols["exec_master_ns"][w]),
+             "slaves_ns": {name: int(cols[f"exec_{name}_ns"][w]) for name in self.slave_names()}}
+            for w in worst]
         starts = cols["start_ns"]
         if n >= 2 and starts[-1] > starts[0]:
             report["rtf_total"] = (n - 1) * pacer.step_ns / float(starts[-1] - starts[0])
@@ -847,6 +856,11 @@ def format_summary(report: dict) -> str:
                  f"{'n/a' if rtf is None else f'{rtf:.4f}'}"
                  + (f" (rolling {rolling['min']:.4f}..{rolling['max']:.4f})" if rolling else "")
                  + (f"; drift {_us(report['drift_ns'])} us" if report["drift_ns"] is not None else ""))
+    if report.get("worst_steps"):
+        w = report["worst_steps"][0]
+        parts = sorted([("master", w["master_ns"])] + list(w["slaves_ns"].items()), key=lambda p: -p[1])
+        lines.append(f"  slowest step k = {w['step']}: {_us(w['exec_total_ns'])} us, of which "
+                     + ", ".join(f"{name} {_us(ns)} us" for name, ns in parts[:3]))
     if report["aborted"]:
         lines.append(f"  ABORTED: {report['aborted']}")
     return "\n".join(lines)

@@ -258,7 +258,13 @@ def test_report_matches_its_per_step_csv(tmp_path, capsys):
     jitter = np.diff(col["start_ns"]) - np.diff(col["release_ns"])
     assert report["period_jitter_ns"]["max_abs"] == np.abs(jitter).max()
     assert report["scheduler"] == "SCHED_OTHER" and report["paced"] is True
+    # the slowest steps, slowest first, each with its split (the fake loop splits work evenly over 3 slaves)
+    worst = report["worst_steps"]
+    assert [w["step"] for w in worst[:3]] == [200, 50, 51]
+    assert worst[0]["exec_total_ns"] == col["exec_total_ns"].max()
+    assert worst[0]["master_ns"] + sum(worst[0]["slaves_ns"].values()) == worst[0]["exec_total_ns"]
     out = capsys.readouterr().out
+    assert "slowest step k = 200" in out
     assert "deadline misses" in out and "timing.json" in out
 
 
