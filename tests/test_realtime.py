@@ -557,3 +557,37 @@ def test_a_run_that_fails_in_setup_still_gets_a_report(tmp_path, capsys):
     assert report["steps"] == 0 and report["aborted"] == "the run stopped before its first step"
     assert report["scheduler"] == "not changed (no step ran)" and report["lateness_ns"] is None
     assert "error: timing report" not in capsys.readouterr().err
+
+
+def test_the_loop_body_keeps_no_memory_per_step():
+    """before_step/after_step write into the preallocated log: memory does not grow with the steps."""
+    import tracemalloc
+    clock = FakeClock()
+    pacer = paced(1_000_000, clock, spin_us=0)
+    monitor = TimingMonitor(pacer)
+
+    class Announced:  # an algorithm that announces its steps and slaves, so that the log is preallocated
+        n_steps = 30_000
+        order_names = ["a", "b"]
+
+    monitor.on_start(Announced())
+    slave_ns = np.array([1000, 2000], dtype=np.int64)
+
+    def steps(first, last):
+        for k in range(first, last):
+            pacer.before_step(k)
+            clock.work(300_000 if k % 97 else 2_500_000)  # some overruns too
+            pacer.after_step(k, slave_ns)
+            monitor.after_step(k, slave_ns)
+
+    steps(0, 1000)
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        steps(1000, 29_000)
+        grown = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    pacer.on_stop()
+    assert pacer.deadline_misses > 100
+    assert grown < 4096, f"{grown} bytes kept over 28000 steps"
