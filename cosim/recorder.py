@@ -1,27 +1,50 @@
-"""Recording observers: CSV (or MAT) files of chosen variables, written as the run goes.
+"""Recording observers: CSV (or MAT) files of chosen variables.
 
 CSV layout: a header line ``time,instance.port,instance.vec[1],...``, then one row per recorded
 communication point. Values are written with ``'%.17g'`` (17 significant digits: reads back to
 the same float64, round-trip exact); the time column is t0 + k*h from the integer k, written as
-Python's shortest round-trip ``repr`` (``0.003``, not ``0.0030000000000000001``). Rows are buffered and written in chunks, flushed to disk after each chunk, at the end
-and after a failure, so that a failed run keeps every row up to the failure.
+Python's shortest round-trip ``repr`` (``0.003``, not ``0.0030000000000000001``).
+
+Two ways of buffering the rows (``Recorder(..., buffering=...)``); the files they write are
+byte-identical, because both format the same float64 rows with the same format:
+
+- ``"stream"`` (default; ``uvcosim run`` without ``--real-time``): rows are collected in a
+  preallocated block of ``CHUNK_VALUES // columns`` rows, formatted, written and flushed to disk
+  whenever the block is full, at the end and after a failure, so that a failed run keeps every
+  row up to the failure and a killed process keeps all but the last block.
+- ``"memory"`` (``uvcosim run --real-time``; issue 6: no I/O, logging or avoidable allocation
+  inside the paced loop): ``start()`` allocates one float64 block for every row the run will
+  record (``n_steps // decimation + 1``) and writes into each of its pages once, so that the
+  loop takes no page faults; ``observe()`` only copies values into that block; nothing is
+  formatted or written until ``stop()``, which the algorithm calls also after a failing slave
+  or hook and after Ctrl-C (a Ctrl-C that arrives while ``stop()`` writes is held until every
+  row is on disk). Memory cost: 8 bytes x (1 + recorded columns) x rows, e.g. 43 MB for the 27
+  columns of ``fast.csv`` of ``proposed.toml`` at 200 s and h = 1 ms; a run that would need
+  more than ``memory_limit_bytes`` (default ``DEFAULT_MEMORY_LIMIT_BYTES``) is refused before
+  it starts. A process killed by SIGKILL (or by the OOM killer, or a power cut) loses every row
+  of an in-memory run: the CSV then holds only its header and the ``.meta.json`` says
+  ``"completed": false``.
 
 Beside every result file, ``<file>.meta.json`` holds the columns with units and descriptions, the
-step, decimation, start and stop, the system file's sha256, the versions of the project, fmpy and
-every FMU, and ``"completed"`` with the failure message if any. It is written when the run starts
-(``"completed": false``) and rewritten when it ends.
+step, decimation, start and stop, the buffering, the system file's sha256, the versions of the
+project, fmpy and every FMU, and ``"completed"`` with the failure message if any. It is written
+when the run starts (``"completed": false``) and rewritten when it ends.
 
 A row k is recorded when k % decimation == 0 (k = 0 .. N), so the last point t_N is recorded
 only when N is a multiple of the decimation.
 
 MAT files (``format = "mat"``, MATLAB 5 format via scipy) hold ``time`` (column vector),
 ``data`` (rows x columns, without time), ``names`` and ``units`` (cell arrays of the column
-names and units); they are written at the end of the run (also after a failure).
+names and units); they are written at the end of the run (also after a failure), in either
+buffering.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import signal
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -31,7 +54,10 @@ import numpy as np
 from cosim.system import ConfigurationError, System
 
 FORMATS = ("csv", "mat")
+BUFFERINGS = ("stream", "memory")
 CHUNK_VALUES = 1 << 16  # values per write: a few hundred kB of text, flushed each time
+#: Largest row block [bytes] an in-memory recorder allocates (8 x columns x rows); larger runs are refused.
+DEFAULT_MEMORY_LIMIT_BYTES = 2 << 30
 
 
 @dataclass(frozen=True)
@@ -128,42 +154,99 @@ def element_units(slave, port) -> list[str]:
 
 
 class Recorder:
-    """Observer that records columns every ``decimation`` communication points to ``path``."""
+    """Observer that records columns every ``decimation`` communication points to ``path``.
+
+    ``buffering``: ``"stream"`` writes the rows in chunks as the run goes; ``"memory"`` keeps
+    them in a block preallocated in :meth:`start` and writes them in :meth:`stop` (for paced
+    runs: no formatting or file I/O inside the loop; see the module docstring for the memory
+    cost and what a SIGKILL loses). ``memory_limit_bytes``: the largest block ``"memory"`` may
+    allocate [bytes].
+    """
 
     def __init__(self, system: System, path: str | os.PathLike, variables: Sequence[str] | None = None,
-                 decimation: int = 1, format: str = "csv", run_info: dict | None = None):
+                 decimation: int = 1, format: str = "csv", run_info: dict | None = None,
+                 buffering: str = "stream", memory_limit_bytes: int = DEFAULT_MEMORY_LIMIT_BYTES):
         if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
             raise ConfigurationError(f"decimation = {decimation!r} must be an integer >= 1", ("decimation",))
         if format not in FORMATS:
             raise ConfigurationError(f"format = {format!r} is not one of {', '.join(FORMATS)}", ("format",))
+        if buffering not in BUFFERINGS:
+            raise ConfigurationError(f"buffering = {buffering!r} is not one of {', '.join(BUFFERINGS)}",
+                                     ("buffering",))
+        if isinstance(memory_limit_bytes, bool) or not isinstance(memory_limit_bytes, int) or memory_limit_bytes < 1:
+            raise ConfigurationError(f"memory_limit_bytes = {memory_limit_bytes!r} must be an integer >= 1",
+                                     ("memory_limit_bytes",))
         self.system = system
         self.path = Path(path)
         self.meta_path = self.path.with_name(self.path.name + ".meta.json")
         self.decimation = decimation
         self.format = format
+        self.buffering = buffering
+        self.memory_limit_bytes = memory_limit_bytes
         self.run_info = dict(run_info or {})
         self.columns, self._sources = resolve_variables(system, variables)
         self.rows_written = 0
         self._file = None
-        self._chunks: list[np.ndarray] = []
+        self._chunks: list[np.ndarray] = []  # MAT rows so far (stream); blocks filled beyond the announced rows (memory)
         self._algorithm = None
+
+    @property
+    def width(self) -> int:
+        """Values per row: time and the recorded columns."""
+        return 1 + len(self.columns)
+
+    def rows_for(self, n_steps: int) -> int:
+        """Rows a run of ``n_steps`` steps records: k = 0 .. n_steps with k % decimation == 0."""
+        return int(n_steps) // self.decimation + 1
+
+    def memory_bytes(self, n_steps: int) -> int:
+        """The block ``buffering="memory"`` allocates for a run of ``n_steps`` steps [bytes]."""
+        return 8 * self.width * self.rows_for(n_steps)
+
+    def check_memory(self, n_steps: int) -> None:
+        """Raise ConfigurationError (naming rows, columns and bytes) if an in-memory run would
+        need more than ``memory_limit_bytes``; nothing to check for ``buffering="stream"``."""
+        if self.buffering != "memory":
+            return
+        need = self.memory_bytes(n_steps)
+        if need > self.memory_limit_bytes:
+            raise ConfigurationError(
+                f"record file '{self.path.name}': keeping {self.rows_for(n_steps)} rows x {self.width} values "
+                f"in memory (buffering 'memory', used for paced runs) needs {need / 1e6:.1f} MB, over the limit "
+                f"of {self.memory_limit_bytes / 1e6:.1f} MB; record fewer variables, use a larger decimation or "
+                f"a shorter run, or write as the run goes (buffering 'stream')", ("buffering",))
 
     # -- observer protocol ---------------------------------------------------------------
     def start(self, algorithm) -> None:
         self._algorithm = algorithm
-        width = 1 + len(self.columns)
-        self._chunk_rows = max(64, CHUNK_VALUES // width)
-        self._buffer = np.empty((self._chunk_rows, width))
+        width = self.width
+        self._stream_rows = max(64, CHUNK_VALUES // width)  # rows per formatted write
+        self._chunks = []
+        self.rows_written = 0
+        if self.buffering == "memory":
+            self.check_memory(algorithm.n_steps)
+            self._chunk_rows = self.rows_for(algorithm.n_steps)
+            try:
+                self._buffer = np.empty((self._chunk_rows, width))
+                self._buffer.fill(np.nan)  # touch every page now, so that the loop takes no page faults
+            except MemoryError:
+                raise MemoryError(f"record file '{self.path.name}': cannot allocate {self._chunk_rows} rows x "
+                                  f"{width} values ({self.memory_bytes(algorithm.n_steps) / 1e6:.1f} MB) for "
+                                  f"an in-memory run") from None
+        else:
+            self._chunk_rows = self._stream_rows
+            self._buffer = np.empty((self._chunk_rows, width))
         self._n = 0
         # time: shortest round-trip repr (readable "0.003"); values: '%.17g', exact and faster
         self._row_text = ",".join(["%r"] + ["%.17g"] * (width - 1)) + "\n"
         self._readers = self._make_readers()
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        if self.format == "csv":
+        if self.format == "csv":  # opened now in both bufferings: a file that cannot be written stops the run before it starts
             self._file = open(self.path, "w", encoding="utf-8", newline="\n")
             self._file.write(",".join(["time"] + [c.name for c in self.columns]) + "\n")
             self._file.flush()
-        self._write_meta(completed=False, message="running")
+        self._write_meta(completed=False, message="running" if self.buffering == "stream" else
+                         "running (rows kept in memory until the run ends)")
 
     def _make_readers(self) -> list[_Reader]:
         """Group consecutive columns of one source port into one slice copy per observe."""
@@ -196,28 +279,57 @@ class Recorder:
             self.flush()
 
     def flush(self) -> None:
+        """Stream: write the rows collected so far. Memory: set a full block aside (only when the
+        run records more rows than announced in start) and start a new one."""
         n = self._n
         if not n:
             return
         block = self._buffer[:n]
-        if self.format == "csv":
-            self._file.write((self._row_text * n) % tuple(block.ravel().tolist()))
-            self._file.flush()
+        if self.buffering == "memory":
+            self._chunks.append(block)  # rare: an allocation, once per announced run length
+            self._buffer = np.empty_like(self._buffer)
+        elif self.format == "csv":
+            self._write_csv_rows(block)
         else:
             self._chunks.append(block.copy())
-        self.rows_written += n
+            self.rows_written += n
         self._n = 0
 
+    def _write_csv_rows(self, block: np.ndarray) -> None:
+        """Format and write rows, ``_stream_rows`` at a time, each chunk flushed; counts them in rows_written."""
+        step = self._stream_rows
+        for i in range(0, len(block), step):
+            part = block[i:i + step]
+            self._file.write((self._row_text * len(part)) % tuple(part.ravel().tolist()))
+            self._file.flush()
+            self.rows_written += len(part)
+
+    def _write_held_rows(self) -> None:
+        """Memory buffering: the rows of the whole run, written once the loop is over."""
+        blocks = self._chunks + [self._buffer[:self._n]]
+        self._n = 0
+        if self.format == "csv":
+            self._chunks = []
+            for block in blocks:
+                self._write_csv_rows(block)
+        else:
+            self._chunks = [b for b in blocks if len(b)]
+            self.rows_written = sum(len(b) for b in self._chunks)
+
     def stop(self, result) -> None:
-        try:
-            self.flush()
-        finally:
-            if self._file is not None:
-                self._file.close()
-                self._file = None
-            if self.format == "mat":
-                self._write_mat()
-            self._write_meta(completed=result.ok, message=result.message, result=result)
+        with _sigint_held():  # a Ctrl-C now would cut the file short: let the rows reach the disk first
+            try:
+                if self.buffering == "memory":
+                    self._write_held_rows()
+                else:
+                    self.flush()
+            finally:
+                if self._file is not None:
+                    self._file.close()
+                    self._file = None
+                if self.format == "mat":
+                    self._write_mat()
+                self._write_meta(completed=result.ok, message=result.message, result=result)
 
     # -- files -----------------------------------------------------------------------------
     def _write_mat(self) -> None:
@@ -243,6 +355,7 @@ class Recorder:
             "stop": algorithm.stop if algorithm else None,
             "n_steps": algorithm.n_steps if algorithm else None,
             "decimation": self.decimation,
+            "buffering": self.buffering,
             "evaluation_order": algorithm.order_names if algorithm else None,
             "connections": [str(c) for c in self.system.connections],
             "rows": self.rows_written,
@@ -259,6 +372,31 @@ class Recorder:
         tmp = self.meta_path.with_name(self.meta_path.name + ".tmp")
         tmp.write_text(json.dumps(meta, indent=1, default=_json_default) + "\n", encoding="utf-8")
         os.replace(tmp, self.meta_path)
+
+
+@contextlib.contextmanager
+def _sigint_held():
+    """Hold a SIGINT (Ctrl-C) that arrives inside the block, then deliver it as the previous
+    handler would (KeyboardInterrupt by default). Only the main thread can set handlers; elsewhere
+    the block runs unprotected."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received: list[int] = []
+    try:
+        previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    except (ValueError, OSError):  # e.g. an embedding interpreter that owns the signals
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if received:
+        if callable(previous):
+            previous(signal.SIGINT, None)
+        elif previous == signal.SIG_DFL:
+            raise KeyboardInterrupt
 
 
 def versions_and_fmus(system: System) -> dict:
