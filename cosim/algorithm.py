@@ -212,24 +212,50 @@ class FixedStepAlgorithm:
         return result
 
     def _shutdown(self, set_up, hooks, observers, result) -> None:
+        """Terminate the slaves, stop the hooks, then the observers (which write what they hold).
+
+        Each call runs even if an earlier one raised, Ctrl-C included: an in-memory recorder
+        writes its rows only in ``stop``, so a Ctrl-C pressed during a slave's terminate must not
+        skip it. A Ctrl-C here turns a completed run into an interrupted one.
+        """
         problems = []
+        interrupted = False
+
+        def note_interruption() -> None:  # before the observers stop, so that their metadata says so
+            nonlocal interrupted
+            if interrupted and result.status == "completed":
+                result.status = "interrupted"
+                result.message = ("interrupted by the user (Ctrl-C) after the last step, while the run was "
+                                  "shutting down (every row recorded)")
+            elif interrupted:
+                problems.append("Ctrl-C during shutdown, held until the results were written")
+            interrupted = False
+
         for slave in set_up:
             try:
                 slave.terminate()
+            except KeyboardInterrupt:
+                interrupted = True
             except Exception as e:  # a failing terminate must not hide the run's own result
                 problems.append(f"slave '{slave.name}' terminate: {_describe(e)}")
         for h in hooks:
             if hasattr(h, "on_stop"):
                 try:
                     h.on_stop()
+                except KeyboardInterrupt:
+                    interrupted = True
                 except Exception as e:
                     problems.append(f"hook {type(h).__name__}.on_stop: {_describe(e)}")
+        note_interruption()
         for obs in observers:
             if hasattr(obs, "stop"):
                 try:
                     obs.stop(result)
+                except KeyboardInterrupt:
+                    interrupted = True
                 except Exception as e:
                     problems.append(f"observer {type(obs).__name__}: {_describe(e)}")
+        note_interruption()
         if problems:
             if result.ok:
                 result.status = "failed"
