@@ -1,8 +1,12 @@
 """``uvcosim run`` and ``uvcosim inspect``, and :func:`run_system_file` for programs.
 
 Exit codes: 0 the run completed; 1 the run failed (``error: slave 'x' at t = ... s: cause``);
-2 usage; 64 a bad system file or value (``error: FILE:LINE: ...``, nothing run); 130 Ctrl-C
-(results up to that point are flushed).
+2 usage (also real-time options that contradict each other); 64 a bad system file or value
+(``error: FILE:LINE: ...``, nothing run); 130 Ctrl-C (results up to that point are flushed).
+
+A paced run (``--real-time``) keeps its recorded rows in memory and writes them when the run
+ends (``cosim.recorder``, buffering ``"memory"``), and draws no progress bar: nothing inside the
+paced loop formats text or writes to a file or terminal (issue 6).
 """
 from __future__ import annotations
 
@@ -59,29 +63,40 @@ class ProgressBar:
             self.stream.flush()
 
 
-def make_recorders(loaded, output_dir: Path) -> list:
+def make_recorders(loaded, output_dir: Path, buffering: str = "stream") -> list:
+    """One :class:`cosim.recorder.Recorder` per record block; ``buffering`` ``"stream"`` or ``"memory"``."""
     from cosim.recorder import Recorder
     run_info = {"system_file": str(loaded.path), "system_sha256": loaded.sha256}
     return [Recorder(loaded.system, Path(output_dir) / spec.file, spec.variables, spec.decimation, spec.format,
-                     run_info) for spec in loaded.records]
+                     run_info, buffering=buffering) for spec in loaded.records]
+
+
+def is_paced(hooks: Sequence[Any]) -> bool:
+    """Whether a hook paces the loop to the wall clock (``cosim.realtime.RealTimePacer.paced``)."""
+    return any(getattr(h, "paced", False) is True for h in hooks)
 
 
 def run_system_file(path: str | Path, output_dir: str | Path | None = None, overrides=None,
                     stop_time: float | None = None, step: float | None = None, hooks: Sequence[Any] = (),
-                    progress: bool = False, plot: bool = False):
+                    progress: bool = False, plot: bool = False, buffering: str | None = None):
     """Load, check and run a system file; return the :class:`cosim.algorithm.RunResult`.
 
     Raises :class:`cosim.systemfile.SystemFileError` (nothing run) for a bad file or override.
     A failing slave or Ctrl-C does not raise: ``result.status`` says so and the results up to
     that point are on disk. ``result.output_files`` lists the files written.
+
+    ``buffering`` of the recorders (``cosim.recorder``): ``None`` chooses ``"memory"`` when one
+    of ``hooks`` paces the loop (a paced ``RealTimePacer``), else ``"stream"``. In a paced run the
+    progress bar is left out even when ``progress`` is true (it would write inside the loop).
     """
     from cosim.algorithm import FixedStepAlgorithm
     from cosim.systemfile import load_system
     loaded = load_system(path, overrides=overrides, stop_time=stop_time, step=step)
     out = Path(output_dir) if output_dir is not None else default_output_dir(path)
     out.mkdir(parents=True, exist_ok=True)
-    recorders = make_recorders(loaded, out)
-    all_hooks = list(hooks) + ([ProgressBar()] if progress else [])
+    paced = is_paced(hooks)
+    recorders = make_recorders(loaded, out, buffering or ("memory" if paced else "stream"))
+    all_hooks = list(hooks) + ([ProgressBar()] if progress and not paced else [])
     s = loaded.settings
     algorithm = FixedStepAlgorithm(loaded.system, s.step, s.start, n_steps=s.n_steps, observers=recorders,
                                    hooks=all_hooks)
@@ -159,7 +174,13 @@ def _run_parser():
                         help="set a parameter; VALUE is a TOML value: true, 1.5, [1, 2], \"text\" (repeatable)")
     parser.add_argument("-o", "--output-dir", metavar="DIR", help="where results go (default: results/<system file stem>/)")
     parser.add_argument("--plot", action="store_true", help="also write a PNG of each record file")
-    parser.add_argument("--no-progress", action="store_true", help="never draw the progress bar")
+    parser.add_argument("--no-progress", action="store_true",
+                        help="never draw the progress bar (a paced run, --real-time, never draws it)")
+    parser.add_argument("--record-buffering", choices=("auto", "stream", "memory"), default="auto",
+                        help="'stream': write the results in chunks as the run goes; 'memory': keep every row "
+                             "in memory (8 bytes x columns x rows) and write them when the run ends, so that "
+                             "no file I/O happens inside the loop; 'auto' (default): memory with --real-time, "
+                             "else stream")
     realtime.add_arguments(parser)
     return parser
 
@@ -168,6 +189,7 @@ def run_main(argv: Sequence[str] | None = None) -> int:
     """``uvcosim run SYSTEM.toml [--stop-time T] [--step H] [--set slave.var=VALUE]... [--output-dir DIR] [--plot]``."""
     from cosim import realtime
     from cosim.algorithm import FixedStepAlgorithm
+    from cosim.system import ConfigurationError
     from cosim.systemfile import SystemFileError, load_system
     parser = _run_parser()
     try:
@@ -193,14 +215,29 @@ def run_main(argv: Sequence[str] | None = None) -> int:
     hooks = []
     try:
         hooks = list(realtime.hooks_from_args(args, round(settings.step * 1e9)) or [])
+    except realtime.RealTimeOptionError as e:  # options that contradict each other: a usage error
+        parser.print_usage(sys.stderr)
+        print(f"uvcosim run: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_CONFIG
-    if not args.no_progress and sys.stderr.isatty():
+    paced = args.real_time is not None
+    if not args.no_progress and not paced and sys.stderr.isatty():  # a paced loop writes to no terminal
         hooks.append(ProgressBar())
+    buffering = args.record_buffering if args.record_buffering != "auto" else ("memory" if paced else "stream")
+    try:
+        recorders = make_recorders(loaded, out, buffering)
+        for r in recorders:  # before anything runs or is allocated
+            r.check_memory(settings.n_steps)
+    except ConfigurationError as e:
+        print(f"error: {e.message}", file=sys.stderr)
+        if e.where == ("buffering",):
+            print("(uvcosim run --record-buffering stream writes as the run goes, at the cost of file I/O "
+                  "inside a paced loop)", file=sys.stderr)
+        return EXIT_CONFIG
     try:
         out.mkdir(parents=True, exist_ok=True)
-        recorders = make_recorders(loaded, out)
     except OSError as e:
         print(f"error: cannot write to the output directory {str(out)!r}: {e}", file=sys.stderr)
         return EXIT_FAILED

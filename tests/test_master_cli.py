@@ -141,3 +141,97 @@ def test_real_sigint_stops_the_run_cleanly(tmp_path):
     _, data = read_csv(csv)
     assert data.shape[0] == meta["rows"] > 1000
     assert np.array_equal(data[:, 2], np.arange(data.shape[0], dtype=float))  # acc.y = k: no row lost
+
+
+# -- paced runs: rows kept in memory, no progress bar, usage errors ------------------------------
+def _meta(path):
+    return json.loads(Path(str(path) + ".meta.json").read_text())
+
+
+def test_paced_run_writes_byte_identical_results_from_memory(tmp_path):
+    """--real-time=50 (period 20 us, so the loop mostly catches up): same bytes as an unpaced run."""
+    import scipy.io
+    common = [str(CHAIN), "--step", "0.001", "--stop-time", "3", "--no-progress"]
+    assert run_main(common + ["-o", str(tmp_path / "fast")]) == 0
+    assert run_main(common + ["-o", str(tmp_path / "paced"), "--real-time=50", "--rt-priority", "0"]) == 0
+    for name in ("all.csv", "slow.csv"):
+        fast, paced = tmp_path / "fast" / name, tmp_path / "paced" / name
+        assert fast.read_bytes() == paced.read_bytes(), name
+        assert _meta(fast)["buffering"] == "stream" and _meta(paced)["buffering"] == "memory"
+    assert _meta(tmp_path / "paced" / "all.csv")["rows"] == 3001
+    a = scipy.io.loadmat(tmp_path / "fast" / "fast.mat")
+    b = scipy.io.loadmat(tmp_path / "paced" / "fast.mat")
+    assert np.array_equal(a["data"], b["data"]) and np.array_equal(a["time"], b["time"])
+    assert np.array_equal(b["data"].ravel(), 6.0 * np.arange(3001))  # gain.y = 2 * 3 * k
+
+
+def test_record_buffering_option_overrides_the_choice(tmp_path):
+    out = tmp_path / "o"
+    assert run_main([str(CHAIN), "-o", str(out), "--real-time=1000", "--rt-priority", "0",
+                     "--record-buffering", "stream"]) == 0
+    assert _meta(out / "all.csv")["buffering"] == "stream"
+    assert run_main([str(CHAIN), "-o", str(out), "--record-buffering", "memory"]) == 0
+    assert _meta(out / "all.csv")["buffering"] == "memory"
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--rt-strict", "3"], "--rt-strict 3 needs --real-time"),
+    (["--keep-gc", "--timing"], "--keep-gc needs --real-time"),
+    (["--overrun", "skip"], "--overrun skip needs --real-time"),
+])
+def test_contradicting_real_time_options_are_a_usage_error(tmp_path, capsys, options, message):
+    assert run_main([str(CHAIN), "-o", str(tmp_path / "o")] + options) == 2
+    err = capsys.readouterr().err
+    assert f"uvcosim run: error: {message}" in err and "usage: uvcosim run" in err
+    assert not (tmp_path / "o").exists()  # nothing run
+
+
+def test_paced_run_too_long_to_hold_in_memory_is_refused_before_it_starts(tmp_path, capsys):
+    """1e8 steps x 3 values x 8 bytes = 2.4 GB > the 2 GiB limit: refused without allocating it."""
+    system = tmp_path / "long.toml"
+    system.write_text('connections = ["c.y -> acc.u"]\n[simulation]\nstep = 0.001\nstop = 100000.0\n'
+                      '[slaves.c]\npython = "cosim.toy_slaves:Constant"\n'
+                      '[slaves.acc]\npython = "cosim.toy_slaves:Accumulator"\n')
+    out = tmp_path / "o"
+    assert run_main([str(system), "-o", str(out), "--real-time", "--rt-priority", "0"]) == 64
+    err = capsys.readouterr().err
+    assert "'results.csv': keeping 100000001 rows x 3 values in memory" in err
+    assert "needs 2400.0 MB, over the limit of 2147.5 MB" in err and "--record-buffering stream" in err
+    assert not (out / "results.csv").exists()
+
+
+class _CountedBar:
+    made = []
+
+    def __init__(self, *args, **kwargs):
+        _CountedBar.made.append(self)
+
+
+@pytest.mark.parametrize("options, bars", [([], 1), (["--real-time=1000", "--rt-priority", "0"], 0)])
+def test_no_progress_bar_in_a_paced_run(tmp_path, monkeypatch, options, bars):
+    import io
+    import sys
+
+    import cosim.run_cli as run_cli
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    _CountedBar.made = []
+    monkeypatch.setattr(run_cli, "ProgressBar", _CountedBar)
+    monkeypatch.setattr(sys, "stderr", Terminal())
+    assert run_main([str(CHAIN), "-o", str(tmp_path / "o")] + options) == 0
+    assert len(_CountedBar.made) == bars
+
+
+def test_run_system_file_chooses_memory_and_no_bar_for_a_paced_hook(tmp_path, monkeypatch):
+    import cosim.run_cli as run_cli
+    from cosim.realtime import RealTimePacer
+    monkeypatch.setattr(run_cli, "ProgressBar", _CountedBar)
+    for paced, buffering, bars in ((1000.0, "memory", 0), (None, "stream", 1)):
+        _CountedBar.made = []
+        out = tmp_path / str(paced)
+        pacer = RealTimePacer(500_000_000, real_time_factor=paced, rt_priority=0, spin_us=0)
+        assert run_system_file(CHAIN, out, hooks=[pacer], progress=True).ok
+        assert _meta(out / "all.csv")["buffering"] == buffering and len(_CountedBar.made) == bars
