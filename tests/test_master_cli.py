@@ -235,3 +235,34 @@ def test_run_system_file_chooses_memory_and_no_bar_for_a_paced_hook(tmp_path, mo
         pacer = RealTimePacer(500_000_000, real_time_factor=paced, rt_priority=0, spin_us=0)
         assert run_system_file(CHAIN, out, hooks=[pacer], progress=True).ok
         assert _meta(out / "all.csv")["buffering"] == buffering and len(_CountedBar.made) == bars
+
+
+def test_real_sigint_in_a_paced_run_writes_every_row_held_in_memory(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    system = tmp_path / "long.toml"
+    system.write_text('connections = ["c.y -> acc.u"]\n[simulation]\nstep = 0.001\nstop = 1000.0\n'
+                      '[slaves.c]\npython = "cosim.toy_slaves:Constant"\nparameters = { value = 1.0 }\n'
+                      '[slaves.acc]\npython = "cosim.toy_slaves:Accumulator"\n')
+    out = tmp_path / "o"
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).parents[1]) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "run", str(system), "-o", str(out),
+                             "--real-time", "--rt-priority", "0"], stderr=subprocess.PIPE, text=True, env=env)
+    meta_path = out / "results.csv.meta.json"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not meta_path.exists():
+        time.sleep(0.05)
+    time.sleep(0.5)  # some hundreds of paced steps
+    size_while_running = (out / "results.csv").stat().st_size
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    meta = json.loads(meta_path.read_text())
+    assert meta["buffering"] == "memory" and meta["status"] == "interrupted"
+    _, data = read_csv(out / "results.csv")
+    assert size_while_running == len("time,c.y,acc.y\n")  # nothing but the header until the run ended
+    assert data.shape[0] == meta["rows"] > 100
+    assert np.array_equal(data[:, 2], np.arange(data.shape[0], dtype=float))  # acc.y = k: no row lost

@@ -261,3 +261,31 @@ def test_more_rows_than_announced_are_kept_too(tmp_path):
                             "steps_completed": 11, "wall_seconds": 0.0})())
     table = np.loadtxt(tmp_path / "r.csv", delimiter=",", skiprows=1)
     assert np.array_equal(table[:, 0], 0.5 * np.arange(12)) and np.array_equal(table[:, 1], table[:, 0])
+
+
+class CtrlCInTerminate(PythonSlave):
+    """A slave whose terminate is interrupted by Ctrl-C (the user pressing it twice)."""
+
+    OUTPUTS = [Output("y")]
+    FEEDTHROUGH = {}
+
+    def evaluate(self, t):
+        self.out["y"][:] = t
+
+    def advance(self, t, h):
+        pass
+
+    def terminate(self):
+        raise KeyboardInterrupt
+
+
+def test_ctrl_c_during_a_slaves_terminate_still_writes_the_held_rows(tmp_path):
+    s = System()
+    s.add(CtrlCInTerminate("x"))
+    rec = Recorder(s, tmp_path / "r.csv", buffering="memory")
+    result = FixedStepAlgorithm(s, 0.01, n_steps=300, observers=[rec]).run()  # must not raise
+    assert result.status == "interrupted" and "after the last step" in result.message
+    table = np.loadtxt(tmp_path / "r.csv", delimiter=",", skiprows=1)
+    assert np.array_equal(table[:, 1], 0.01 * np.arange(301))
+    meta = json.loads(rec.meta_path.read_text())
+    assert meta["status"] == "interrupted" and meta["rows"] == 301
