@@ -286,8 +286,9 @@ class Recorder:
             return
         block = self._buffer[:n]
         if self.buffering == "memory":
-            self._chunks.append(block)  # rare: an allocation, once per announced run length
-            self._buffer = np.empty_like(self._buffer)
+            self._chunks.append(block)  # rare: an allocation per chunk beyond the announced rows
+            self._chunk_rows = self._stream_rows
+            self._buffer = np.empty((self._chunk_rows, self.width))
         elif self.format == "csv":
             self._write_csv_rows(block)
         else:
@@ -329,6 +330,9 @@ class Recorder:
                     self._file = None
                 if self.format == "mat":
                     self._write_mat()
+                if self.buffering == "memory":  # the rows are on disk: give the block back
+                    self._chunks = []
+                    self._buffer = np.empty((0, self.width))
                 self._write_meta(completed=result.ok, message=result.message, result=result)
 
     # -- files -----------------------------------------------------------------------------
