@@ -6,11 +6,12 @@ system file's recorders writing to a temporary directory):
 
 1. the proposed loop (``cosim/systems/proposed.toml``) at h = 10 ms, RTF 1;
 2. the proposed loop at h = 1 ms, RTF 1, with real-time priority if the process may have it;
-3. the same with the recorders keeping every row in memory until the end of the run (a
-   subclass of ``cosim.recorder.Recorder`` defined here): today's recorder formats and writes a
-   chunk of rows inside the loop every ~2400 steps, a stall of tens of ms that a 1 ms loop
-   pays in missed deadlines; this run shows what the loop does without that I/O;
-4. as 3 under the normal scheduler (``--rt-priority 0``), for comparison;
+   as ``uvcosim run --real-time`` does, the recorders keep the rows in memory and write them
+   after the loop (``cosim.recorder`` buffering ``"memory"``);
+3. the same with the recorders writing as the run goes (buffering ``"stream"``, what
+   ``--record-buffering stream`` asks for): a chunk of rows formatted and written inside the
+   loop every ~2400 steps, a stall of tens of ms that a 1 ms loop pays in missed deadlines;
+4. as 2 under the normal scheduler (``--rt-priority 0``), for comparison;
 5. a null workload (two toy slaves) at h = 1 ms with real-time priority: the machine's own
    wake-up lateness, the floor under every paced figure.
 
@@ -32,13 +33,8 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from bench_loop import machine_description  # noqa: E402  (the script directory is on sys.path)
-import numpy as np  # noqa: E402
-
 from cosim import realtime  # noqa: E402
-from cosim.algorithm import FixedStepAlgorithm  # noqa: E402
-from cosim.recorder import Recorder  # noqa: E402
 from cosim.run_cli import run_system_file  # noqa: E402
-from cosim.systemfile import load_system  # noqa: E402
 
 PROPOSED = ROOT / "cosim" / "systems" / "proposed.toml"
 NULL_SYSTEM = """
@@ -65,29 +61,6 @@ TARGETS = {  # issue 6
 }
 
 
-class InMemoryRecorder(Recorder):
-    """A recorder whose buffer holds the whole run, so that nothing is formatted or written until ``stop``.
-
-    Relies on the recorder's internal buffer (``_chunk_rows``, ``_buffer``): a benchmark-only
-    stand-in for the change asked of the recorder in docs/realtime_needs.md.
-    """
-
-    def start(self, algorithm) -> None:
-        super().start(algorithm)
-        rows = algorithm.n_steps // self.decimation + 2
-        self._chunk_rows = rows
-        self._buffer = np.empty((rows, self._buffer.shape[1]))
-
-
-def run_in_memory(system: Path, out: Path, step: float, seconds: float, hooks: list):
-    loaded = load_system(system, stop_time=seconds, step=step)
-    recorders = [InMemoryRecorder(loaded.system, out / spec.file, spec.variables, spec.decimation, spec.format)
-                 for spec in loaded.records]
-    s = loaded.settings
-    return FixedStepAlgorithm(loaded.system, s.step, s.start, n_steps=s.n_steps, observers=recorders,
-                              hooks=hooks).run()
-
-
 def cpu_seconds() -> dict:
     """Machine-wide CPU time [s] from /proc/stat: busy (user + system + irq) and steal (the host's)."""
     try:
@@ -100,15 +73,13 @@ def cpu_seconds() -> dict:
 
 
 def paced_run(system: Path, out: Path, step: float, seconds: float, spin_us: float, rt_priority: int,
-              in_memory: bool = False) -> dict:
+              buffering: str = "memory") -> dict:
     before = cpu_seconds()
     pacer = realtime.RealTimePacer(round(step * 1e9), real_time_factor=1.0, spin_us=spin_us,
                                    rt_priority=rt_priority)
     monitor = realtime.TimingMonitor(pacer)
-    if in_memory:
-        result = run_in_memory(system, out, step, seconds, [pacer, monitor])
-    else:
-        result = run_system_file(system, output_dir=out, stop_time=seconds, step=step, hooks=[pacer, monitor])
+    result = run_system_file(system, output_dir=out, stop_time=seconds, step=step, hooks=[pacer, monitor],
+                             buffering=buffering)
     pacer.on_stop()
     after = cpu_seconds()
     report = monitor.report()
@@ -173,17 +144,17 @@ def main(argv=None) -> int:
         null_file = tmp / "null.toml"
         null_file.write_text(NULL_SYSTEM)
         plan = [
-            ("proposed loop, h = 10 ms, real-time priority", "10ms", PROPOSED, 0.010, args.rt_priority, False),
-            ("proposed loop, h = 1 ms, real-time priority", "1ms", PROPOSED, 0.001, args.rt_priority, False),
-            ("proposed loop, h = 1 ms, real-time priority, rows kept in memory", "1ms_mem", PROPOSED, 0.001,
-             args.rt_priority, True),
-            ("proposed loop, h = 1 ms, normal scheduler, rows kept in memory", "1ms_other", PROPOSED, 0.001, 0, True),
-            ("null workload, h = 1 ms, real-time priority", "null", null_file, 0.001, args.rt_priority, False),
+            ("proposed loop, h = 10 ms, real-time priority", "10ms", PROPOSED, 0.010, args.rt_priority, "memory"),
+            ("proposed loop, h = 1 ms, real-time priority", "1ms", PROPOSED, 0.001, args.rt_priority, "memory"),
+            ("proposed loop, h = 1 ms, real-time priority, recorders writing during the run (stream)", "1ms_stream",
+             PROPOSED, 0.001, args.rt_priority, "stream"),
+            ("proposed loop, h = 1 ms, normal scheduler", "1ms_other", PROPOSED, 0.001, 0, "memory"),
+            ("null workload, h = 1 ms, real-time priority", "null", null_file, 0.001, args.rt_priority, "memory"),
         ]
-        for title, key, system, step, priority, in_memory in plan:
+        for title, key, system, step, priority, buffering in plan:
             out = tmp / key
             out.mkdir()
-            reports[key] = paced_run(system, out, step, args.seconds, args.spin_us, priority, in_memory)
+            reports[key] = paced_run(system, out, step, args.seconds, args.spin_us, priority, buffering)
             show(title, reports[key])
     print("\ntargets (issue 6):")
     r10, r1 = reports["10ms"], reports["1ms"]
@@ -193,7 +164,7 @@ def main(argv=None) -> int:
           f"lateness p99 = {ms(r10['lateness_ns']['p99'])} ms <= {ms(t['lateness_p99_ns'])} ms -> "
           f"{'met' if r10['lateness_ns']['p99'] <= t['lateness_p99_ns'] else 'MISSED'}")
     t = TARGETS["1ms"]
-    for label, r in (("uvcosim run as is", r1), ("rows kept in memory", reports["1ms_mem"])):
+    for label, r in (("uvcosim run --real-time", r1), ("recorders streaming", reports["1ms_stream"])):
         prio = r["scheduler"] == "SCHED_FIFO"
         print(f"  1 ms, {label} ({r['scheduler']}{'' if prio else ', NOT real-time priority'}): lateness p99 = "
               f"{ms(r['lateness_ns']['p99'])} ms <= {ms(t['lateness_p99_ns'])} ms -> "
