@@ -27,18 +27,28 @@ exp(-mu_rho t) + rho_inf - eps1)^3 / 6, and z = max(|e1| - eps1, 0)^3 / 6; z < r
 equivalent to |e1| < (rho_0 - rho_inf) exp(-mu_rho t) + rho_inf. Barrier guard (6.4): the
 denominators use max(rho - z, 1e-9 rho); every communication point with some rho - z <= 0 is
 counted in ``barrier_violations`` and the run goes on.
+
+Backends (parameter ``backend``, :mod:`controllers._native`): "python" runs the code below;
+"c" runs the same equations in ``controllers/native/uvcosim_native.c`` (one call per
+``evaluate`` and per ``advance``, the sub-stepped RK4 inside C) on the state buffer
+``[x2c (6), W_hat (6 x 54, row-major), Xi_hat, violations, last counted t]``; "auto" (default)
+takes C when it builds. ``x2c``, ``W_hat``, ``Xi_hat`` and ``violations`` read and write the
+state of whichever backend runs.
 """
 from __future__ import annotations
 
+import ctypes
 import math
 
 import numpy as np
 
 from cosim.slave import Input, Output, Parameter, PythonSlave
 
+from . import _native
 from ._common import (check_finite_inputs, load_model_of, require_positive, rk4_decay_step,
                       substep_parameter, substeps, vehicle_parameters)
 from .rbf import RBFNetwork, rk4_linear_factors
+from .vehicle import _check_pitch
 
 FF_SIGNS = {"corrected": 1.0, "paper": -1.0}
 GUARD = 1e-9  # relative floor of rho - z in the denominators (spec 6.4)
@@ -116,7 +126,18 @@ class FilteredBacksteppingSlave(PythonSlave):
             Parameter("rho_inf", 0.3, 6, "m, rad", "final error band rho_ (51); paper 0.3"),
             Parameter("mu_rho", 0.1, 6, "1/s", "decay rate of the band mu_rho (51); paper 0.1"),
             substep_parameter(),
+            _native.backend_parameter(),
         ]
+
+    NATIVE_KIND: int  # the law's number in the C kernel (uvn_controller_params.kind)
+
+    backend = None  # "c" or "python" once set up (controllers._native)
+    _kernel = None
+    x2c = _native.BackendState(lambda s: s._kstate[0:6], lambda s, v: s._kstate.__setitem__(slice(0, 6), v))
+    W_hat = _native.BackendState(lambda s: s._kstate[6:6 + 6 * 54].reshape(6, 54),
+                                 lambda s, v: s._kstate.__setitem__(slice(6, 6 + 6 * 54), np.ravel(v)))
+    Xi_hat = _native.BackendState(lambda s: float(s._kstate[330]), lambda s, v: s._kstate.__setitem__(330, v))
+    violations = _native.BackendState(lambda s: int(s._kstate[331]), lambda s, v: s._kstate.__setitem__(331, v))
 
     # -- to implement ------------------------------------------------------------------
     def prepare_dof(self, i, e1, x1m, xdd):
@@ -137,9 +158,14 @@ class FilteredBacksteppingSlave(PythonSlave):
     def check_parameters(self):
         pass
 
+    def native_parameters(self, params):
+        """Write the law's own parameters into the C struct ``params`` (uvn_controller_params)."""
+        raise NotImplementedError
+
     # -- slave ---------------------------------------------------------------------------
     def setup(self, start_time):
         p = self.p
+        self._kernel = None  # the Python backend's attributes until the backend is resolved
         require_positive(self, "theta", "rho_b", "sigma", "substep", "mu_rho")
         if p["ff_sign"] not in FF_SIGNS:
             raise ValueError(f"{self.name}: parameter 'ff_sign' = {p['ff_sign']!r}: expected one of {tuple(FF_SIGNS)}")
@@ -165,6 +191,80 @@ class FilteredBacksteppingSlave(PythonSlave):
         self.violations = 0
         self._last_counted_t = None
         self._cache = None  # (t, held, phi, alphas) of the last evaluate, for the step that follows it
+        for name in ("initialize", "evaluate", "advance", "do_step"):
+            self.__dict__.pop(name, None)  # the C bindings of an earlier setup
+        kernel = _native.resolve_backend(self)  # after every check: bad parameters fail the same on both
+        if kernel is not None:
+            self._setup_kernel(kernel)
+
+    # -- C backend -------------------------------------------------------------------------
+    def _setup_kernel(self, kernel):
+        """Fill the C parameter struct, allocate the state, pack the ports, bind the C calls."""
+        p = self.p
+        P = _native.ControllerParams()
+        P.kind = self.NATIVE_KIND
+        P.uniform_band = int(self._uniform_band)
+        for name in ("T1", "eps1", "rho_0", "rho_inf", "mu_rho"):
+            getattr(P, name)[:] = [float(x) for x in p[name]]
+        for name in ("theta", "b3", "rho_b", "Gamma1", "beta1", "Gamma2", "beta2", "substep"):
+            setattr(P, name, float(p[name]))
+        P.ff = self._ff
+        self.native_parameters(P)
+        P.guard = GUARD
+        P.inv_s2 = self.network._inv_s2
+        P.twice_mu_scaled[:] = self.network._twice_mu_scaled.ravel().tolist()
+        P.mu2_scaled[:] = self.network._mu2_scaled.tolist()
+        P.BpM[:] = self.vehicle.BpM.ravel().tolist()
+        self._kparams = P
+        self._kstate = np.zeros(_native.CONTROLLER_STATE_SIZE)
+        self._kstate[-1] = math.nan  # no communication point counted yet
+        self._kin = _native.pack_ports(self, self.inp, self.INPUTS)
+        self._kout = _native.pack_ports(self, self.out, self.OUTPUTS)
+        for name in ("x2c", "W_hat", "Xi_hat", "violations"):
+            self.__dict__.pop(name, None)  # the state lives in _kstate from now on
+        args = (ctypes.addressof(P), _native.address(self._kstate))
+        self._kargs_init = (*args, _native.address(self._kin))
+        self._kargs_eval = (*args, _native.address(self._kin), _native.address(self._kout))
+        self._k_init, self._k_eval, self._k_adv = (kernel.controller_initialize, kernel.controller_evaluate,
+                                                   kernel.controller_advance)
+        self._kernel = kernel
+        self.initialize = self._initialize_c
+        self.evaluate = self._evaluate_c
+        self.advance = self.do_step = self._advance_c
+
+    def _initialize_c(self, t):
+        """D5 in C: x2c(0) = alpha_c(0); W_hat(0) = 0, Xi_hat(0) = 0 (D6, the zeroed state)."""
+        check_finite_inputs(self, [p.name for p in self.INPUTS])
+        if self._k_init(*self._kargs_init, t):
+            raise ValueError(f"{self.name}: the filter state x2c(0) = alpha_c(0) is not finite at t = {t} s")
+
+    def _evaluate_c(self, t):
+        status = self._k_eval(*self._kargs_eval, t)
+        if status:
+            self._native_failure(status, f"at t = {t} s")
+
+    def _advance_c(self, t, h):
+        status = self._k_adv(*self._kargs_init, t, h)
+        if status:
+            self._native_failure(status, f"over [{t}, {t + h}] s", h)
+
+    def _native_failure(self, status, when, h=None):
+        """The error the Python backend gives for the same failure (the C code returns a status)."""
+        if status == _native.E_PITCH:
+            _check_pitch(float(self.inp["eta_meas"][4]))
+        if status == _native.E_STEP:
+            substeps(h, self.p["substep"])
+        check_finite_inputs(self, [q.name for q in self.INPUTS])
+        what = "u" if h is None else "controller state"
+        raise ValueError(f"{self.name}: {what} became non-finite {when} with finite inputs: max |e1| = "
+                         f"{np.abs(self.inp['eta_meas'] - self.inp['x_d']).max():.3g}, max |x2_hat| = "
+                         f"{np.abs(self.inp['x2_hat']).max():.3g} (the loop has diverged)")
+
+    def describe(self) -> str:
+        return _native.describe(self)
+
+    def metadata(self) -> dict:
+        return _native.metadata(self)
 
     def set_input(self, name, value):
         super().set_input(name, value)

@@ -33,6 +33,12 @@ class BacksteppingController(FilteredBacksteppingSlave):
         Parameter("bs_gamma2", 1.0 / 3.0, description="exponent of sig(e2, .) in v (55); paper 1/3"),
     ]
 
+    NATIVE_KIND = 1
+
+    def native_parameters(self, params):
+        for name in ("b1", "b2", "b4", "bs_gamma1", "bs_gamma2"):
+            setattr(params, name, self.p[name])
+
     def check_parameters(self):
         for name in ("bs_gamma1", "bs_gamma2"):
             if not self.p[name] > 0:

@@ -30,6 +30,11 @@ Decisions:
 
 Integration: classical RK4 at step min(substep, h) (h split into equal sub-steps), inputs held.
 
+Backends (parameter ``backend``, :mod:`controllers._native`): "python" runs the code below, "c"
+the same equations in ``controllers/native/uvcosim_native.c`` (one call per evaluate and per
+advance); "auto" (default) takes C when it builds. ``state`` (per DOF x1_hat, x2_hat, q1, q2)
+reads and writes the state of whichever backend runs.
+
 Outputs: x1_hat, x2_hat (x-coordinates), eta_dot_hat = x2_hat + T1 x1_hat (the velocity
 estimate, NED/Euler rates), nu_hat = J(eta_meas)^-1 eta_dot_hat (body frame; this uses the
 measured pose, as the spec's v_hat = J(x1m)^-1 x2_hat does, so it is declared feedthrough
@@ -37,6 +42,7 @@ from eta_meas), xi_1, xi_2 and delta_1 (diagnostics; xi_2 and delta_1 use eta_me
 """
 from __future__ import annotations
 
+import ctypes
 import math
 
 import numpy as np
@@ -45,7 +51,8 @@ from cosim.slave import Input, Output, Parameter, PythonSlave
 
 from ._common import (check_finite_inputs, load_model_of, require_positive, substep_parameter, substeps,
                       vehicle_parameters)
-from .vehicle import J_inv_apply
+from . import _native
+from .vehicle import J_inv_apply, _check_pitch
 
 
 class NussbaumObserver(PythonSlave):
@@ -84,11 +91,18 @@ class NussbaumObserver(PythonSlave):
         Parameter("p_tau", 30.0, unit="s", description="time constant of tanh in p1(t), p2(t); paper 30 s"),
         Parameter("share_W", True, description="use the controller's network output F_hat (D3); false: F_hat = 0 (ablation)"),
         substep_parameter(),
+        _native.backend_parameter(),
     ]
     FEEDTHROUGH = {"nu_hat": ["eta_meas"], "xi_2": ["eta_meas"], "delta_1": ["eta_meas"]}
 
+    backend = None  # "c" or "python" once set up (controllers._native)
+    _kernel = None
+    state = _native.BackendState(lambda s: s._kstate.reshape(6, 4),
+                                 lambda s, v: s._kstate.__setitem__(slice(None), np.ravel(np.asarray(v, dtype=float))))
+
     def setup(self, start_time):
         p = self.p
+        self._kernel = None  # the Python backend's attributes until the backend is resolved
         require_positive(self, "P1", "P2", "k4", "k6", "p_tau", "substep")
         for name, lo, hi in (("alpha", 0.0, 1.0), ("obs_gamma1", 0.0, 1.0)):
             if not lo < p[name] < hi:
@@ -108,6 +122,64 @@ class NussbaumObserver(PythonSlave):
         self._shared = (p["alpha"], p["obs_gamma1"], p["obs_gamma2"], p["k0"], p["k1"], p["k2"], p["k3"],
                         p["k4"], p["k5"], p["k6"], p["a1"], p["a2"])
         self.state = [[0.0, 0.0, 0.0, 0.0] for _ in range(6)]  # per DOF: x1_hat, x2_hat, q1, q2
+        for name in ("initialize", "evaluate", "advance", "do_step"):
+            self.__dict__.pop(name, None)  # the C bindings of an earlier setup
+        kernel = _native.resolve_backend(self)  # after every check: bad parameters fail the same on both
+        if kernel is not None:
+            self._setup_kernel(kernel)
+
+    # -- C backend -------------------------------------------------------------------------
+    def _setup_kernel(self, kernel):
+        """Fill the C parameter struct, allocate the state, pack the ports, bind the C calls."""
+        p = self.p
+        P = _native.ObserverParams()
+        for k, name in enumerate(("T1", "L1", "L2", "f2_gain")):
+            getattr(P, name)[:] = [g[k] for g in self._dof_gains]
+        for name, value in zip(("alpha", "g1", "g2", "k0", "k1", "k2", "k3", "k4", "k5", "k6", "a1", "a2"),
+                               self._shared):
+            setattr(P, name, float(value))
+        P.p0, P.p_tau, P.substep = p["p0"], p["p_tau"], p["substep"]
+        P.MinvB[:] = self.vehicle.MinvB.ravel().tolist()
+        P.share_W = int(p["share_W"])
+        self._kparams = P
+        self._kstate = np.zeros(_native.OBSERVER_STATE_SIZE)
+        self._kin = _native.pack_ports(self, self.inp, self.INPUTS)
+        self._kout = _native.pack_ports(self, self.out, self.OUTPUTS)
+        self.__dict__.pop("state", None)  # the state lives in _kstate from now on
+        args = (ctypes.addressof(P), _native.address(self._kstate), _native.address(self._kin))
+        self._kargs = args
+        self._kargs_eval = (*args, _native.address(self._kout))
+        self._k_init, self._k_eval, self._k_adv = (kernel.observer_initialize, kernel.observer_evaluate,
+                                                   kernel.observer_advance)
+        self._kernel = kernel
+        self.initialize = self._initialize_c
+        self.evaluate = self._evaluate_c
+        self.advance = self.do_step = self._advance_c
+
+    def _initialize_c(self, t):
+        """D2 in C: x1_hat = eta_meas(t0), x2_hat = -T1 eta_meas(t0), q1 = q2 = 0."""
+        check_finite_inputs(self, ["eta_meas"])
+        self._k_init(*self._kargs)
+
+    def _evaluate_c(self, t):
+        if self._k_eval(*self._kargs_eval):
+            _check_pitch(float(self.inp["eta_meas"][4]))  # the only failure: J(eta_meas) singular
+
+    def _advance_c(self, t, h):
+        status = self._k_adv(*self._kargs, t, h)
+        if status:
+            if status == _native.E_PITCH:
+                _check_pitch(float(self.inp["eta_meas"][4]))
+            n, hs = substeps(h, self.p["substep"])  # raises for a bad h (E_STEP)
+            check_finite_inputs(self, ["eta_meas", "u", "F_hat"])
+            raise ValueError(f"{self.name}: observer state became non-finite over [{t}, {t + h}] s "
+                             f"with finite inputs (step {h} s, sub-step {hs} s)")
+
+    def describe(self) -> str:
+        return _native.describe(self)
+
+    def metadata(self) -> dict:
+        return _native.metadata(self)
 
     def initialize(self, t):
         """D2: x1_hat = eta_meas(t0), x2_hat = -T1 eta_meas(t0), q1 = q2 = 0."""

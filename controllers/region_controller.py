@@ -31,6 +31,11 @@ class RegionTrackingController(FilteredBacksteppingSlave):
         Parameter("l1", 1.0 / 3.0, description="exponent l1 of (z/(rho - z)) in alpha_c (29); paper 1/3"),
     ]
 
+    NATIVE_KIND = 0
+
+    def native_parameters(self, params):
+        params.b1, params.b2, params.l1 = self.p["b1"], self.p["b2"], self.p["l1"]
+
     def check_parameters(self):
         if not self.p["l1"] > 0:
             raise ValueError(f"{self.name}: parameter 'l1' = {self.p['l1']!r} must be > 0 (29)")

@@ -9,12 +9,17 @@ given as 6*K numbers in axis-major order (the K terms of x first, then y, ...), 
 nested list; shorter sets are padded with zero terms. A constant axis has zero amplitudes.
 
 No inputs. The outputs depend on t only (no direct feedthrough); there is no state.
+
+Backends (parameter ``backend``, :mod:`controllers._native`): "python" evaluates the sums with
+numpy, "c" in ``controllers/native/uvcosim_native.c``; "auto" (default) takes C when it builds.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from cosim.slave import Output, Parameter, PythonSlave
+
+from . import _native
 
 MAX_TERMS = 4
 PATHS = ("paper", "sines")
@@ -48,8 +53,10 @@ class ReferenceTrajectory(PythonSlave):
                   f"sinusoid amplitudes, 6 x K axis-major, K <= {MAX_TERMS} (path = 'sines')"),
         Parameter("omega", 0.0, 6 * MAX_TERMS, "rad/s", "sinusoid angular frequencies, same layout"),
         Parameter("phase", 0.0, 6 * MAX_TERMS, "rad", "sinusoid phases, same layout"),
+        _native.backend_parameter(),
     ]
     FEEDTHROUGH = {}
+    backend = None  # "c" or "python" once set up (controllers._native)
 
     def set_parameter(self, name, value, where="the system"):
         """As the base class, but the sinusoid arrays accept any 6*K numbers with K <= MAX_TERMS."""
@@ -83,6 +90,24 @@ class ReferenceTrajectory(PythonSlave):
         self._omega = np.ascontiguousarray(omega[:, keep])
         self._phase = np.ascontiguousarray(phase[:, keep])
         self._amp_omega = self._amplitude * self._omega
+        self.__dict__.pop("evaluate", None)  # the C binding of an earlier setup
+        kernel = _native.resolve_backend(self)
+        if kernel is not None:
+            self._kout = _native.pack_ports(self, self.out, self.OUTPUTS)  # x_d then x_d_dot
+            arrays = (self._offset, self._amplitude, self._omega, self._phase, self._amp_omega)
+            self._kargs = (*[_native.address(a) for a in arrays], self._amplitude.shape[1])
+            self._kaddr_out = _native.address(self._kout)
+            self._k_eval = kernel.trajectory_evaluate
+            self.evaluate = self._evaluate_c
+
+    def _evaluate_c(self, t):
+        self._k_eval(*self._kargs, t, self._kaddr_out)
+
+    def describe(self) -> str:
+        return _native.describe(self)
+
+    def metadata(self) -> dict:
+        return _native.metadata(self)
 
     def evaluate(self, t):
         arg = self._omega * t + self._phase

@@ -1,0 +1,344 @@
+"""The compiled backend of the observer, controller and trajectory slaves: build and ctypes binding.
+
+The C sources are ``controllers/native/uvcosim_native.c`` and ``.h``: the same equations as the
+Python slaves, in the same operation order (one ``evaluate`` and one ``advance`` call per
+communication step; the sub-stepped RK4 runs inside C). The library is built like the plant
+FMU (``fmu_plant/build.py``): the system C compiler (``$CC``, else ``cc``, else ``gcc``) with
+``-O2 -Wall -Wextra -Werror``, into a writable cache directory (``$UVCOSIM_NATIVE_DIR``, else
+``$XDG_CACHE_HOME/uvcosim/native`` or ``~/.cache/uvcosim/native``, else the temporary directory),
+under an exclusive lock and with an atomic rename, so that parallel processes can build at
+once. The file name carries a hash of the sources, the compiler and the flags: a changed source
+gives a new library; one that is missing or older than its sources is rebuilt.
+
+Every slave that has the backend takes a parameter ``backend``:
+
+* ``"python"``: the reference implementation in Python (with the paper's equation numbers);
+* ``"c"``: this library; an error naming the reason if it cannot be built or loaded;
+* ``"auto"`` (default): ``"c"`` if the library builds and loads, else ``"python"`` with one
+  ``RuntimeWarning`` per process naming why.
+
+The backend that runs is the slave's attribute ``backend`` (``"c"`` or ``"python"``, set by
+``setup``), and its ``metadata()`` (recorded in the run's metadata file) and ``describe()``.
+Parameters are validated in Python before they reach C, so bad ones give the same errors on
+both backends.
+"""
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import hashlib
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from cosim.slave import Parameter
+
+BACKENDS = ("auto", "python", "c")
+SOURCE_DIR = Path(__file__).resolve().parent / "native"
+SOURCE_NAME = "uvcosim_native.c"
+ABI_VERSION = 1  # UVN_ABI_VERSION in uvcosim_native.h
+CFLAGS = ["-O2", "-Wall", "-Wextra", "-Werror", "-std=c99", "-fPIC", "-shared",
+          "-ffp-contract=off"]  # no fused multiply-add: the same rounding as Python's arithmetic
+NDOF, NTHR, NRBF = 6, 8, 54
+
+
+class NativeUnavailable(RuntimeError):
+    """The compiled backend cannot be built or loaded (the message says why)."""
+
+
+def backend_parameter() -> Parameter:
+    return Parameter("backend", "auto", description="'auto' (C kernel if it builds, else Python with a warning), "
+                                                    "'python' (the reference code) or 'c' (controllers/native)")
+
+
+# ----------------------------------------------------------------------------------------------
+# build
+# ----------------------------------------------------------------------------------------------
+def source_files() -> list[Path]:
+    """The files the library is built from (their content and age decide a rebuild)."""
+    return sorted(SOURCE_DIR.glob("*.c")) + sorted(SOURCE_DIR.glob("*.h"))
+
+
+def compiler() -> list[str]:
+    """The C compiler command: ``$CC`` (may carry words, e.g. ``ccache gcc``), else cc, else gcc."""
+    env = os.environ.get("CC")
+    if env:
+        return shlex.split(env)
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if not cc:
+        raise NativeUnavailable("no C compiler found: set $CC or install cc/gcc")
+    return [cc]
+
+
+def _writable(directory: Path) -> bool:
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        return os.access(directory, os.W_OK)
+    except OSError:
+        return False
+
+
+def build_dir() -> Path:
+    """``$UVCOSIM_NATIVE_DIR``, else the per-user cache dir, else the temporary directory."""
+    env = os.environ.get("UVCOSIM_NATIVE_DIR")
+    if env:
+        return Path(env)
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "uvcosim" / "native"
+    if _writable(cache):
+        return cache
+    return Path(tempfile.gettempdir()) / f"uvcosim-native-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
+
+
+def library_path(directory: Path | None = None) -> Path:
+    """Where the library for these sources, this compiler and these flags lives."""
+    digest = hashlib.sha256()
+    for path in source_files():
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    digest.update(" ".join(compiler() + CFLAGS).encode())
+    suffix = {"darwin": ".dylib", "win32": ".dll"}.get(sys.platform, ".so")
+    return (directory or build_dir()) / f"libuvcosim_native-{digest.hexdigest()[:16]}{suffix}"
+
+
+def is_stale(lib: Path) -> bool:
+    """True if the library is missing or older than any of its sources."""
+    if not lib.exists():
+        return True
+    built = lib.stat().st_mtime
+    return any(p.stat().st_mtime > built for p in source_files())
+
+
+@contextlib.contextmanager
+def _build_lock(directory: Path):
+    """An exclusive lock file, so that parallel callers build once, one at a time."""
+    directory.mkdir(parents=True, exist_ok=True)
+    with open(directory / ".build.lock", "w") as fh:
+        try:
+            import fcntl
+            fcntl.flock(fh, fcntl.LOCK_EX)
+        except ImportError:  # not POSIX: the atomic rename still protects readers
+            pass
+        yield
+
+
+def build_library(lib: Path) -> Path:
+    """Compile the sources into ``lib`` (through a temporary file and an atomic rename)."""
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=lib.stem + ".", suffix=lib.suffix + ".tmp", dir=lib.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        cmd = [*compiler(), *CFLAGS, f"-I{SOURCE_DIR}", "-o", str(tmp), str(SOURCE_DIR / SOURCE_NAME), "-lm"]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+        except OSError as exc:
+            raise NativeUnavailable(f"cannot run the C compiler {cmd[0]!r}: {exc}") from None
+        if proc.returncode != 0 or proc.stderr.strip():
+            raise NativeUnavailable(f"compiling {SOURCE_NAME} failed ({' '.join(cmd)}):\n{proc.stdout}{proc.stderr}")
+        os.replace(tmp, lib)  # atomic: a loader never sees a half-written library
+    finally:
+        tmp.unlink(missing_ok=True)
+    return lib
+
+
+def ensure_library(force: bool = False) -> Path:
+    """Path of the library, built first if it is missing, older than its sources, or ``force``."""
+    directory = build_dir()
+    if not _writable(directory):
+        raise NativeUnavailable(f"build directory {str(directory)!r} is not writable (set $UVCOSIM_NATIVE_DIR)")
+    lib = library_path(directory)
+    if not force and not is_stale(lib):
+        return lib
+    with _build_lock(directory):
+        if force or is_stale(lib):  # another process may have built it while we waited
+            build_library(lib)
+    return lib
+
+
+# ----------------------------------------------------------------------------------------------
+# binding
+# ----------------------------------------------------------------------------------------------
+_d6 = ctypes.c_double * NDOF
+
+
+class ObserverParams(ctypes.Structure):
+    """``uvn_observer_params`` of uvcosim_native.h (same field order)."""
+    _fields_ = [("T1", _d6), ("L1", _d6), ("L2", _d6), ("f2_gain", _d6),
+                *[(n, ctypes.c_double) for n in ("alpha", "g1", "g2", "k0", "k1", "k2", "k3", "k4", "k5", "k6",
+                                                 "a1", "a2", "p0", "p_tau", "substep")],
+                ("MinvB", ctypes.c_double * (NDOF * NTHR)), ("share_W", ctypes.c_int), ("reserved", ctypes.c_int)]
+
+
+class ControllerParams(ctypes.Structure):
+    """``uvn_controller_params`` of uvcosim_native.h (same field order)."""
+    _fields_ = [("kind", ctypes.c_int), ("uniform_band", ctypes.c_int),
+                ("T1", _d6), ("eps1", _d6), ("rho_0", _d6), ("rho_inf", _d6), ("mu_rho", _d6),
+                *[(n, ctypes.c_double) for n in ("theta", "b3", "rho_b", "Gamma1", "beta1", "Gamma2", "beta2", "ff",
+                                                 "substep", "b1", "b2", "l1", "b4", "bs_gamma1", "bs_gamma2",
+                                                 "guard", "inv_s2")],
+                ("twice_mu_scaled", ctypes.c_double * (NRBF * NDOF)), ("mu2_scaled", ctypes.c_double * NRBF),
+                ("BpM", ctypes.c_double * (NTHR * NDOF))]
+
+
+# status codes of uvcosim_native.h
+OK, E_NONFINITE, E_PITCH, E_STEP = 0, 1, 2, 3
+CONTROLLER_STATE_SIZE = 6 + NDOF * NRBF + 3  # x2c, W_hat (row-major), Xi_hat, violations, last counted t
+OBSERVER_STATE_SIZE = 4 * NDOF  # per DOF x1_hat, x2_hat, q1, q2
+
+
+class NativeLibrary:
+    """The loaded library with typed entry points (ctypes functions)."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        try:
+            lib = ctypes.CDLL(str(path))
+        except OSError as exc:
+            raise NativeUnavailable(f"cannot load {str(path)!r}: {exc}") from None
+        self.lib = lib
+        version = lib.uvn_abi_version()
+        if version != ABI_VERSION:
+            raise NativeUnavailable(f"{str(path)!r} has ABI version {version}, this binding expects {ABI_VERSION}")
+        for name, struct in (("observer", ObserverParams), ("controller", ControllerParams)):
+            c_size = getattr(lib, f"uvn_sizeof_{name}_params")()
+            if c_size != ctypes.sizeof(struct):
+                raise NativeUnavailable(f"{name} parameter struct: {c_size} bytes in C, {ctypes.sizeof(struct)} in "
+                                        f"the ctypes binding (uvcosim_native.h and _native.py disagree)")
+        vp, d, i = ctypes.c_void_p, ctypes.c_double, ctypes.c_int
+        self.observer_initialize = self._fn("uvn_observer_initialize", [vp, vp, vp])
+        self.observer_evaluate = self._fn("uvn_observer_evaluate", [vp, vp, vp, vp])
+        self.observer_advance = self._fn("uvn_observer_advance", [vp, vp, vp, d, d])
+        self.controller_initialize = self._fn("uvn_controller_initialize", [vp, vp, vp, d])
+        self.controller_evaluate = self._fn("uvn_controller_evaluate", [vp, vp, vp, vp, d])
+        self.controller_advance = self._fn("uvn_controller_advance", [vp, vp, vp, d, d])
+        self.trajectory_evaluate = self._fn("uvn_trajectory_evaluate", [vp, vp, vp, vp, vp, i, d, vp], restype=None)
+
+    def _fn(self, name, argtypes, restype=ctypes.c_int):
+        fn = getattr(self.lib, name)
+        fn.argtypes = argtypes
+        fn.restype = restype
+        return fn
+
+
+_LIBRARY: NativeLibrary | None = None
+_FAILURE: str | None = None
+_WARNED = False
+
+
+def load_library() -> NativeLibrary:
+    """The library, built and loaded once per process; :class:`NativeUnavailable` says why not."""
+    global _LIBRARY, _FAILURE
+    if _LIBRARY is not None:
+        return _LIBRARY
+    if _FAILURE is not None:
+        raise NativeUnavailable(_FAILURE)
+    try:
+        _LIBRARY = NativeLibrary(ensure_library())
+    except NativeUnavailable as exc:
+        _FAILURE = str(exc)
+        raise
+    except OSError as exc:  # e.g. the cache directory vanished or is full
+        _FAILURE = f"building the C kernel failed: {exc}"
+        raise NativeUnavailable(_FAILURE) from None
+    return _LIBRARY
+
+
+def resolve_backend(slave) -> NativeLibrary | None:
+    """The library if ``slave.p['backend']`` selects C and it is available, else None (Python).
+
+    Sets ``slave.backend`` to "c" or "python". "c" that cannot load is an error naming why;
+    "auto" falls back to Python with one warning per process.
+    """
+    global _WARNED
+    requested = slave.p["backend"]
+    if requested not in BACKENDS:
+        raise ValueError(f"{slave.name}: parameter 'backend' = {requested!r}: expected one of {BACKENDS}")
+    if requested == "python":
+        slave.backend = "python"
+        return None
+    try:
+        lib = load_library()
+    except NativeUnavailable as exc:
+        if requested == "c":
+            raise ValueError(f"{slave.name}: backend = 'c', but the C kernel is not available: {exc}") from None
+        if not _WARNED:
+            _WARNED = True
+            warnings.warn(f"{slave.name}: backend = 'auto': using the Python backend, because the C kernel is not "
+                          f"available: {exc}", RuntimeWarning, stacklevel=3)
+        slave.backend = "python"
+        return None
+    slave.backend = "c"
+    return lib
+
+
+def pack_ports(slave, store: dict, ports) -> np.ndarray:
+    """One contiguous float64 buffer holding ``ports`` in order; ``store[name]`` become views of it.
+
+    ``store`` is the slave's ``inp`` or ``out`` dict: the master keeps writing and reading those
+    arrays in place, and C reads or writes the whole buffer through one pointer.
+    """
+    buffer = np.zeros(sum(p.size for p in ports))
+    offset = 0
+    for port in ports:
+        view = buffer[offset:offset + port.size]
+        view[:] = store[port.name]
+        store[port.name] = view
+        offset += port.size
+    return buffer
+
+
+def address(array: np.ndarray) -> int:
+    if not (array.flags.c_contiguous and array.dtype == np.float64):
+        raise TypeError("the C kernel needs a C-contiguous float64 array")
+    return array.ctypes.data
+
+
+def describe(slave) -> str:
+    """One line: the slave, its class and the backend that runs."""
+    where = f" ({_LIBRARY.path.name})" if slave.backend == "c" and _LIBRARY is not None else ""
+    return f"{slave.name} ({type(slave).__name__}), backend {slave.backend or 'not set up yet'}{where}"
+
+
+def metadata(slave) -> dict:
+    """What the run's metadata file records about the slave's backend."""
+    return {"backend": slave.backend, "backend_requested": slave.p["backend"],
+            "native_library": str(_LIBRARY.path) if slave.backend == "c" and _LIBRARY is not None else None}
+
+
+class BackendState:
+    """An attribute of the slave's state that lives where its backend keeps it.
+
+    On the Python backend it is an ordinary instance attribute (the reference code reads and
+    writes ``self.<name>`` as before); on the C backend ``read(slave)`` gives a view or value of
+    the C state buffer and ``write(slave, value)`` stores into it (tests set W_hat, Xi_hat, ...).
+    """
+
+    def __init__(self, read, write):
+        self.read, self.write = read, write
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, slave, owner=None):
+        if slave is None:
+            return self
+        d = slave.__dict__
+        if d.get("_kernel") is None:
+            try:
+                return d[self.name]
+            except KeyError:
+                raise AttributeError(self.name) from None
+        return self.read(slave)
+
+    def __set__(self, slave, value):
+        d = slave.__dict__
+        if d.get("_kernel") is None:
+            d[self.name] = value
+        else:
+            self.write(slave, value)
