@@ -16,6 +16,8 @@ Definitions (u in N, t in s, the n = 8 thrusters summed, on the recorded grid t_
 * region reachability (D19): YES iff ``|e_1i(t_k)| < b(t_k) = 1.7 exp(-0.1 t_k) + 0.3`` at every
   recorded step and DOF (eq. 51), with e_1 = eta_true - eta_d (REACH_true) and
   e_1 = eta_meas - eta_d (REACH_meas); the worst ratio max |e_1i| / b, its time and its axis;
+  a YES needs a completed run recorded at every step (metadata), else the verdict is None
+  (undetermined, ``region_verdict_note`` says why) unless a violation already makes it NO;
 * max and rms of the true tracking error per axis over t >= 50 s (the band has settled);
 * the rms velocity-estimation error ``eta_dot - eta_dot_hat`` over t >= 40 s (after the Nussbaum
   observer's seeking phase, spec 4.4), over the 6 components (m/s and rad/s mixed) and per axis.
@@ -54,6 +56,9 @@ DEFAULT_SIGNALS = {
 }
 
 # Optional diagnostics (spec 13, "also log"): column -> (reduction, key in the result).
+# Each is reduced over the grid its column is recorded on (the paper systems record these in
+# slow.csv, every 10th step), so min_rho_minus_z is a sampled minimum; barrier_violations is the
+# controller's own running count over every step, hence exact.
 DIAGNOSTICS = {
     "controller.rho_minus_z": ("min", "min_rho_minus_z"),
     "observer.xi_1": ("maxabs", "max_abs_xi_1"),
@@ -301,6 +306,29 @@ def _align(t_ref, t_other, values, what: str) -> np.ndarray:
     return values[idx]
 
 
+def _coverage_gaps(rec: Recording, u_name: str) -> list[str]:
+    """Why the record of ``u_name`` cannot prove "inside the band at every step" (D19), if it cannot.
+
+    Read from the recorder's metadata: a run that did not complete, or a record that kept only
+    every N-th step. A file without metadata is taken as complete on its own grid.
+    """
+    table = next(tb for tb in rec.tables if tb.signal(u_name) is not None)
+    meta, gaps = table.meta, []
+    if meta.get("completed") is False:
+        gaps.append(f"{table.path.name}: the run did not complete (last t = {meta.get('last_time')} s"
+                    f" of {meta.get('stop')} s)")
+    if int(meta.get("decimation", 1) or 1) > 1:
+        gaps.append(f"{table.path.name}: recorded every {meta['decimation']}th step only")
+    return gaps
+
+
+def _verdict(check: dict, gaps: list[str]) -> bool | None:
+    """False on a violation; True only when nothing is missing from the record; else None."""
+    if not check["reachable"]:
+        return False
+    return None if gaps else True
+
+
 def case_metrics(source, signals: Mapping[str, str] | None = None) -> dict:
     """All metrics of section 13 for one run.
 
@@ -332,6 +360,7 @@ def case_metrics(source, signals: Mapping[str, str] | None = None) -> dict:
     finite = bool(np.all(np.isfinite(u)) and np.all(np.isfinite(eta)) and np.all(np.isfinite(eta_meas)))
     true_check = region_check(t, eta - eta_d)
     meas_check = region_check(t, eta_meas - eta_d)
+    gaps = _coverage_gaps(rec, names["u"])
 
     after = t >= TRANSIENT_END - 1e-9 * h
     result = {
@@ -340,8 +369,10 @@ def case_metrics(source, signals: Mapping[str, str] | None = None) -> dict:
         "samples": int(t.size),
         "completed": rec.completed(),
         "finite": finite,
-        "region_reachable_true": true_check["reachable"],
-        "region_reachable_measured": meas_check["reachable"],
+        # a violation is a NO on any record; a YES needs every step of a completed run (D19)
+        "region_reachable_true": _verdict(true_check, gaps),
+        "region_reachable_measured": _verdict(meas_check, gaps),
+        "region_verdict_note": "; ".join(gaps) or None,
         "worst_ratio_true": true_check["worst_ratio"],
         "worst_ratio_time": true_check["time"],
         "worst_ratio_axis": true_check["axis"],

@@ -236,3 +236,36 @@ def _empty(tmp_path):
     d = tmp_path / "empty"
     d.mkdir()
     return d
+
+
+def _rewrite_meta(path, **changes):
+    meta_path = path.with_name(path.name + ".meta.json")
+    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    meta.update(changes)
+    meta_path.write_text(json.dumps(meta))
+
+
+def test_an_unfinished_run_inside_the_band_is_undetermined_not_yes(tmp_path):
+    # a run that stopped early proves nothing about the steps it never reached (D19)
+    ideal_run(tmp_path)
+    _rewrite_meta(tmp_path / "fast.csv", completed=False, last_time=10.0, stop=200.0)
+    m = metrics.case_metrics(tmp_path)
+    assert m["region_reachable_true"] is None and m["region_reachable_measured"] is None
+    assert "did not complete" in m["region_verdict_note"]
+
+
+def test_a_decimated_record_is_undetermined_but_a_violation_in_it_is_still_no(tmp_path):
+    def offset(t):
+        e = np.zeros((t.size, 6))
+        e[t > 5.0, 0] = 2.0 * metrics.prescribed_bound(t[t > 5.0])
+        return e
+
+    ideal_run(tmp_path, eta_offset=offset)
+    _rewrite_meta(tmp_path / "fast.csv", decimation=10)
+    m = metrics.case_metrics(tmp_path)
+    assert m["region_reachable_true"] is False  # seen outside: NO whatever was not recorded
+    assert m["region_reachable_measured"] is False
+    assert "every 10th step" in m["region_verdict_note"]
+    ideal_run(tmp_path)  # inside the band, but only every 10th step seen
+    _rewrite_meta(tmp_path / "fast.csv", decimation=10)
+    assert metrics.case_metrics(tmp_path)["region_reachable_true"] is None
