@@ -21,7 +21,7 @@ least disturbed), and the median of the within-round ratios of wall time and of 
 
 Prints figures and ratios; asserts nothing about speed. Usage::
 
-    python benchmarks/bench_loop.py [--steps 2000] [--repeats 9]
+    python benchmarks/bench_loop.py [--steps 2000] [--repeats 9] [--backend file|auto|c|python]
 """
 from __future__ import annotations
 
@@ -99,10 +99,27 @@ class StepClock:
         return np.diff(self.at)[WARMUP:], (self.cpu1 - self.cpu0) / (self.last + 1 - WARMUP)
 
 
+#: ``--backend``: parameter overrides that choose the slaves' backend (controllers._native); {} = the file's
+BACKEND_OVERRIDES: dict[str, str] = {}
+#: the backend each slave ran with in the last master run ({name: "c" | "python"})
+BACKENDS_SEEN: dict[str, str] = {}
+
+
+def choose_backend(backend: str) -> None:
+    """Override ``backend`` on every slave of the system that has that parameter."""
+    BACKEND_OVERRIDES.clear()
+    if backend == "file":
+        return
+    for name, slave in load_system(SYSTEM_FILE).system.slaves.items():
+        port = slave.ports.get("backend")
+        if port is not None and port.causality == "parameter":
+            BACKEND_OVERRIDES[f"{name}.backend"] = backend
+
+
 def load(steps: int):
     loaded = load_system(SYSTEM_FILE)
     stop = loaded.settings.start + steps * loaded.settings.step
-    return load_system(SYSTEM_FILE, stop_time=stop)
+    return load_system(SYSTEM_FILE, stop_time=stop, overrides=dict(BACKEND_OVERRIDES))
 
 
 def recorders_for(loaded, out: Path) -> list:
@@ -126,6 +143,8 @@ def run_master(steps: int, out: Path | None, timing: bool = False):
     result = algorithm.run()
     if not result.ok:
         raise SystemExit(f"bench_loop: the master's run failed: {result.message}")
+    BACKENDS_SEEN.update({name: slave.backend for name, slave in loaded.system.slaves.items()
+                          if isinstance(getattr(slave, "backend", None), str)})
     return (monitor.report() if timing else None), (None if timing else clock.result())
 
 
@@ -245,9 +264,13 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=2000, help="communication steps per run (h = 1 ms)")
     parser.add_argument("--repeats", type=int, default=9, help="runs of each variant, interleaved")
+    parser.add_argument("--backend", choices=("file", "auto", "c", "python"), default="file",
+                        help="the observer's, controller's and trajectory's backend (parameter 'backend'): "
+                             "'file' keeps what proposed.toml says (default)")
     args = parser.parse_args(argv)
     if args.steps < 2 * WARMUP or args.repeats < 1:
         parser.error(f"--steps {args.steps} must be >= {2 * WARMUP} and --repeats {args.repeats} >= 1")
+    choose_backend(args.backend)
     print("bench_loop: as-fast-as-possible cost per communication step, proposed loop (h = 1 ms)")
     print(f"machine: {machine_description()}")
     print(f"{args.repeats} rounds; each round runs every variant once ({args.steps} steps, the first {WARMUP} left "
@@ -284,6 +307,8 @@ def main(argv=None) -> int:
     p99 = {v: np.array([np.percentile(r, 99) for r in wall[v]]) for v in variants}
     cpu = {v: np.array(cpu[v]) for v in variants}
     med = {v: float(np.median(p50[v])) for v in variants}
+    print(f"slave backends: {', '.join(f'{n} {b}' for n, b in BACKENDS_SEEN.items()) or 'none reported'} "
+          f"(--backend {args.backend})\n")
     print(f"{'variant':<30}{'wall p50 us':>12}{'(rounds min..max)':>20}{'wall p99':>10}{'CPU us':>9}{'(rounds min..max)':>20}")
     for label, key in (("master (uvcosim run loop)", "master"), ("master, no recording", "bare"),
                        ("hand-written loop", "hand")):
