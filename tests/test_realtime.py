@@ -448,7 +448,7 @@ def test_uvcosim_run_real_time_writes_report_and_csv(toy_system, tmp_path, capsy
 def test_uvcosim_run_rejects_pacing_options_without_real_time(toy_system, tmp_path, capsys):
     from cosim.run_cli import run_main
     code = run_main([str(toy_system), "-o", str(tmp_path / "x"), "--rt-strict", "3"])
-    assert code != 0
+    assert code == 2  # a usage error (cosim.run_cli)
     assert "--rt-strict 3 needs --real-time" in capsys.readouterr().err
 
 
