@@ -6,8 +6,9 @@ Each slave is driven through the slave protocol (set_input, update_outputs, do_s
 inputs it would see at the start of the paper's scenario (eta(0), the paper's path, an observer
 estimate with a small error), slowly varied with t so that no branch is cached. Printed: the best
 of R repeats of the mean cost per communication step, split into update_outputs (evaluate) and
-do_step (advance), in microseconds. Figures depend on the machine and its load; they are
-benchmarks, not limits.
+do_step (advance), in microseconds. The slaves that have a C backend (controllers/_native.py)
+are measured on both, "[python]" and "[c]". Figures depend on the machine and its load; they
+are benchmarks, not limits.
 """
 from __future__ import annotations
 
@@ -67,24 +68,27 @@ def main(argv=None):
     parser.add_argument("--steps", type=int, default=3000, help="communication steps per repeat (default 3000)")
     parser.add_argument("--repeats", type=int, default=5, help="repeats, best kept (default 5)")
     args = parser.parse_args(argv)
-    cases = [("ReferenceTrajectory (paper)", lambda: ReferenceTrajectory("ref")),
-             ("NussbaumObserver", lambda: NussbaumObserver("obs")),
-             ("RegionTrackingController", lambda: RegionTrackingController("ctl")),
-             ("BacksteppingController", lambda: BacksteppingController("ctl")),
-             ("HighGainObserver", lambda: HighGainObserver("obs")),
-             ("ConventionalRegionController", lambda: ConventionalRegionController("ctl"))]
+    cases = []
+    for backend in ("python", "c"):
+        cases += [(f"ReferenceTrajectory [{backend}]", lambda b=backend: ReferenceTrajectory("ref", backend=b)),
+                  (f"NussbaumObserver [{backend}]", lambda b=backend: NussbaumObserver("obs", backend=b)),
+                  (f"RegionTrackingController [{backend}]", lambda b=backend: RegionTrackingController("ctl", backend=b)),
+                  (f"BacksteppingController [{backend}]", lambda b=backend: BacksteppingController("ctl", backend=b))]
+    cases += [("HighGainObserver [python]", lambda: HighGainObserver("obs")),
+              ("ConventionalRegionController [python]", lambda: ConventionalRegionController("ctl"))]
     print(f"communication step h = {H * 1e3:g} ms, substep 1 ms, {args.steps} steps, best of {args.repeats}")
-    print(f"{'slave':<30} {'evaluate us':>12} {'advance us':>11} {'total us':>9}")
+    print(f"{'slave':<38} {'evaluate us':>12} {'advance us':>11} {'total us':>9}")
     totals = {}
     for label, factory in cases:
         ev, st = bench(factory, args.steps, args.repeats)
         totals[label] = ev + st
-        print(f"{label:<30} {ev:12.1f} {st:11.1f} {ev + st:9.1f}")
-    for chain in (("ReferenceTrajectory (paper)", "NussbaumObserver", "RegionTrackingController"),
-                  ("ReferenceTrajectory (paper)", "NussbaumObserver", "BacksteppingController"),
-                  ("ReferenceTrajectory (paper)", "HighGainObserver", "ConventionalRegionController")):
-        print(f"chain {' + '.join(c.split()[0] for c in chain)}: {sum(totals[c] for c in chain):.1f} us per step "
-              f"(without plant FMU and master)")
+        print(f"{label:<38} {ev:12.1f} {st:11.1f} {ev + st:9.1f}")
+    chains = [(f"ReferenceTrajectory [{b}]", f"NussbaumObserver [{b}]", f"{c} [{b}]")
+              for c in ("RegionTrackingController", "BacksteppingController") for b in ("python", "c")]
+    chains.append(("ReferenceTrajectory [python]", "HighGainObserver [python]", "ConventionalRegionController [python]"))
+    for chain in chains:
+        print(f"chain {' + '.join(c.split()[0] for c in chain)} {chain[0].split()[1]}: "
+              f"{sum(totals[c] for c in chain):.1f} us per step (without plant FMU and master)")
 
 
 if __name__ == "__main__":

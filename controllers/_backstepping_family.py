@@ -369,6 +369,7 @@ class FilteredBacksteppingSlave(PythonSlave):
         g = [0.0] * 6  # W_hat = c W_hat(t) + g Phi^T over the step (module docstring)
         c = 1.0
         half = 0.5 * hs
+        filt, Xi = self.x2c, self.Xi_hat  # local names in the loop (x2c is updated in place)
         for k in range(n):
             ts = t + k * hs
             a_start = a_next
@@ -377,7 +378,7 @@ class FilteredBacksteppingSlave(PythonSlave):
             a_next = a_end
             r1 = r2 = r3 = r4 = 0.0  # stage values of sum_i e2_i tanh(e2_i / rho_b), for Xi_hat
             for i in range(6):
-                x2c, x2h_i, gi = self.x2c[i], x2hl[i], g[i]
+                x2c, x2h_i, gi = filt[i], x2hl[i], g[i]
                 # RK4 stages of dx2c/dt = (alpha_c(t) - x2c)/theta; e2 = x2_hat - x2c at each stage
                 k1 = (a_start[i] - x2c) * inv_theta
                 y2 = x2c + half * k1
@@ -386,15 +387,16 @@ class FilteredBacksteppingSlave(PythonSlave):
                 k3 = (a_mid[i] - y3) * inv_theta
                 y4 = x2c + hs * k3
                 k4 = (a_end[i] - y4) * inv_theta
-                self.x2c[i] = x2c + hs / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
+                filt[i] = x2c + hs / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
                 e1s, e2s, e3s, e4s = x2h_i - x2c, x2h_i - y2, x2h_i - y3, x2h_i - y4
                 g[i] = rk4_decay_step(gi, beta1, Gamma1 * e1s, Gamma1 * e2s, Gamma1 * e3s, Gamma1 * e4s, hs)
                 r1 += e1s * math.tanh(e1s / rho_b)
                 r2 += e2s * math.tanh(e2s / rho_b)
                 r3 += e3s * math.tanh(e3s / rho_b)
                 r4 += e4s * math.tanh(e4s / rho_b)
-            self.Xi_hat = rk4_decay_step(self.Xi_hat, beta2, Gamma2 * r1, Gamma2 * r2, Gamma2 * r3, Gamma2 * r4, hs)
+            Xi = rk4_decay_step(Xi, beta2, Gamma2 * r1, Gamma2 * r2, Gamma2 * r3, Gamma2 * r4, hs)
             c *= decay_factor
+        self.Xi_hat = Xi
         self.W_hat *= c
         self.W_hat += np.outer(g, phi)
         if not (math.isfinite(self.Xi_hat) and all(math.isfinite(x) for x in self.x2c)):

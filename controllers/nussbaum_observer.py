@@ -213,14 +213,14 @@ class NussbaumObserver(PythonSlave):
             drive += self.inp["F_hat"]
         drive = drive.tolist()
         n, hs = substeps(h, self.p["substep"])
-        shared = self._shared
+        shared, state = self._shared, self.state  # local names in the loop (state is updated in place)
         try:
             for k in range(n):
                 ts = t + k * hs
                 p_stage = (self.nussbaum_gain(ts), self.nussbaum_gain(ts + 0.5 * hs), self.nussbaum_gain(ts + hs))
                 for i in range(6):
-                    self.state[i] = observer_dof_rk4(self.state[i], x1m[i], drive[i], p_stage, hs,
-                                                     self._dof_gains[i], shared)
+                    state[i] = observer_dof_rk4(state[i], x1m[i], drive[i], p_stage, hs,
+                                          self._dof_gains[i], shared)
         except OverflowError:  # float ** overflows instead of giving inf: say where it came from
             raise ValueError(f"{self.name}: observer state overflowed over [{t}, {t + h}] s: max |u| = "
                              f"{np.abs(self.inp['u']).max():.3g} N, max |E u + F_hat| = {max(map(abs, drive)):.3g}, "
