@@ -14,7 +14,8 @@ and sign(Delta1) terms (9) have an unbounded slope at Delta1 = 0, and with Delta
 one-ulp difference grows to ~1e-4 within 0.5 s of free running (measured: first differing bit at
 step 17, 3e-4 absolute at 0.5 s, then bounded). So the observer is compared step by step (the
 C state set to the Python state before every step, the same inputs), which checks its
-equations to round-off, and its free run is only required to stay close.
+equations to round-off, and its free run must stay as close to Python as Python stays to itself
+when u is changed by one ulp (both 1.1e-4 relative in x2_hat over 3 s at 1 ms).
 """
 from __future__ import annotations
 
@@ -153,13 +154,23 @@ def test_observer_backends_agree_step_by_step(h, n):
     assert_logs_agree(py, c, rtol=1e-12, label=f"observer step by step, h = {h * 1e3:g} ms")
 
 
-def test_observer_free_run_stays_close():
-    """Free running, round-off is amplified at Delta1 ~ 0 (module docstring) but stays small."""
+def test_observer_free_run_stays_as_close_as_round_off_allows():
+    """Free running, round-off is amplified at Delta1 ~ 0 (module docstring): C differs from Python
+    no more than Python differs from itself when u is changed by one unit in the last place (the
+    size of the BLAS-order difference in E(eta) u)."""
     h, n = 1e-3, 3000
-    py, c = run_observers(pair(NussbaumObserver), closed_loop_inputs("region", h, n), h, reset=False)
-    report = {name: worst_relative(py[name], c[name]) for name in ("x1_hat", "x2_hat", "eta_dot_hat", "state")}
-    print("\nobserver free run, h = 1 ms, 3000 steps: " + ", ".join(f"{k} {v:.1e}" for k, v in report.items()))
-    assert max(report.values()) < 1e-2  # a wrong gain or term would differ at O(1)
+    rows = closed_loop_inputs("region", h, n)
+    py, c = run_observers(pair(NussbaumObserver), rows, h, reset=False)
+    nudged = NussbaumObserver("s", backend="python")
+    nudged.setup(0.0)
+    (py_nudged,) = run_observers([nudged], [dict(r, u=r["u"] * (1.0 + 2.0 ** -52)) for r in rows], h, reset=False)
+    names = ("x1_hat", "x2_hat", "eta_dot_hat", "state")
+    c_vs_py = {name: worst_relative(py[name], c[name]) for name in names}
+    ulp_vs_py = {name: worst_relative(py[name], py_nudged[name]) for name in names}
+    print("\nobserver free run, h = 1 ms, 3000 steps, C vs Python: " + ", ".join(f"{k} {v:.1e}" for k, v in c_vs_py.items())
+          + "; Python vs Python with u x (1 + 2^-52): " + ", ".join(f"{k} {v:.1e}" for k, v in ulp_vs_py.items()))
+    assert max(c_vs_py.values()) < 1e-2  # a wrong gain or term would differ at O(1)
+    assert max(c_vs_py.values()) < 10 * max(ulp_vs_py.values())
 
 
 @pytest.mark.parametrize("path, params", [
