@@ -255,10 +255,13 @@ class FilteredBacksteppingSlave(PythonSlave):
         if status == _native.E_STEP:
             substeps(h, self.p["substep"])
         check_finite_inputs(self, [q.name for q in self.INPUTS])
-        what = "u" if h is None else "controller state"
-        raise ValueError(f"{self.name}: {what} became non-finite {when} with finite inputs: max |e1| = "
-                         f"{np.abs(self.inp['eta_meas'] - self.inp['x_d']).max():.3g}, max |x2_hat| = "
-                         f"{np.abs(self.inp['x2_hat']).max():.3g} (the loop has diverged)")
+        # finite inputs and a non-finite result: the arithmetic overflowed, as OverflowError on Python
+        if h is None:
+            raise ValueError(f"{self.name}: arithmetic overflow {when}: max |e1| = "
+                             f"{np.abs(self.inp['eta_meas'] - self.inp['x_d']).max():.3g}, max |x2_hat| = "
+                             f"{np.abs(self.inp['x2_hat']).max():.3g} (the loop has diverged)")
+        raise ValueError(f"{self.name}: controller state overflowed {when}: max |x2c| = "
+                         f"{np.abs(self.x2c).max():.3g}, Xi_hat = {self.Xi_hat:.3g} (the loop has diverged)")
 
     def describe(self) -> str:
         return _native.describe(self)

@@ -170,10 +170,16 @@ class NussbaumObserver(PythonSlave):
         if status:
             if status == _native.E_PITCH:
                 _check_pitch(float(self.inp["eta_meas"][4]))
-            n, hs = substeps(h, self.p["substep"])  # raises for a bad h (E_STEP)
+            substeps(h, self.p["substep"])  # raises for a bad h (E_STEP)
             check_finite_inputs(self, ["eta_meas", "u", "F_hat"])
-            raise ValueError(f"{self.name}: observer state became non-finite over [{t}, {t + h}] s "
-                             f"with finite inputs (step {h} s, sub-step {hs} s)")
+            # finite inputs and a non-finite state: the arithmetic overflowed, as OverflowError on Python
+            with np.errstate(all="ignore"):
+                drive = self.vehicle.E_times(self.inp["eta_meas"], self.inp["u"])
+                if self.p["share_W"]:
+                    drive += self.inp["F_hat"]
+            raise ValueError(f"{self.name}: observer state overflowed over [{t}, {t + h}] s: max |u| = "
+                             f"{np.abs(self.inp['u']).max():.3g} N, max |E u + F_hat| = {np.abs(drive).max():.3g}, "
+                             f"max |eta_meas| = {np.abs(self.inp['eta_meas']).max():.3g} (the loop has diverged)")
 
     def describe(self) -> str:
         return _native.describe(self)

@@ -356,3 +356,18 @@ def test_proposed_loop_keeps_the_region_on_each_backend(backend, monkeypatch):
     log = closed_loop.run_nussbaum_loop(controller, 20.0, h=1e-2)
     assert controller.backend == backend
     closed_loop.check_region_run(log, 20.0, f"proposed, h = 10 ms, backend {backend}")
+
+
+def test_an_overflow_gives_the_same_message_on_both_backends():
+    """A diverged loop: Python raises OverflowError inside ** and C gets inf; both name the cause alike."""
+    messages = []
+    for backend in ("python", "c"):
+        obs = NussbaumObserver("obs", backend=backend)
+        obs.setup(0.0)
+        obs.set_input("eta_meas", ETA0)
+        obs.update_outputs(0.0)
+        obs.set_input("u", np.full(8, 1e300))
+        with pytest.raises(ValueError, match=r"overflowed.*max \|u\| = 1e\+300 N") as info:
+            obs.do_step(0.0, 1e-3)
+        messages.append(str(info.value))
+    assert messages[0] == messages[1]
