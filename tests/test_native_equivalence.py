@@ -347,15 +347,17 @@ def test_singular_pitch_and_bad_step_give_the_python_errors(backend):
 
 
 # -- the closed loop on both backends -------------------------------------------------------------
-@pytest.mark.parametrize("backend", ["python", "c"])
-def test_proposed_loop_keeps_the_region_on_each_backend(backend, monkeypatch):
-    """The existing closed-loop check of test_controllers_closed_loop.py, with every slave on one backend."""
+@pytest.mark.parametrize("backend, h", [("python", 1e-2), ("c", 1e-2),
+                                        pytest.param("python", 1e-3, marks=pytest.mark.slow)])
+def test_proposed_loop_keeps_the_region_on_each_backend(backend, h, monkeypatch):
+    """The existing closed-loop check of test_controllers_closed_loop.py, with every slave on one backend
+    (its 1 ms case runs there on the default backend, C; here on Python)."""
     monkeypatch.setattr(closed_loop, "ReferenceTrajectory", functools.partial(ReferenceTrajectory, backend=backend))
     monkeypatch.setattr(closed_loop, "NussbaumObserver", functools.partial(NussbaumObserver, backend=backend))
     controller = RegionTrackingController("ctl", backend=backend)
-    log = closed_loop.run_nussbaum_loop(controller, 20.0, h=1e-2)
+    log = closed_loop.run_nussbaum_loop(controller, 20.0, h=h)
     assert controller.backend == backend
-    closed_loop.check_region_run(log, 20.0, f"proposed, h = 10 ms, backend {backend}")
+    closed_loop.check_region_run(log, 20.0, f"proposed, h = {h * 1e3:g} ms, backend {backend}")
 
 
 def test_an_overflow_gives_the_same_message_on_both_backends():
