@@ -133,11 +133,14 @@ class FilteredBacksteppingSlave(PythonSlave):
 
     backend = None  # "c" or "python" once set up (controllers._native)
     _kernel = None
-    x2c = _native.BackendState(lambda s: s._kstate[0:6], lambda s, v: s._kstate.__setitem__(slice(0, 6), v))
-    W_hat = _native.BackendState(lambda s: s._kstate[6:6 + 6 * 54].reshape(6, 54),
-                                 lambda s, v: s._kstate.__setitem__(slice(6, 6 + 6 * 54), np.ravel(v)))
-    Xi_hat = _native.BackendState(lambda s: float(s._kstate[330]), lambda s, v: s._kstate.__setitem__(330, v))
-    violations = _native.BackendState(lambda s: int(s._kstate[331]), lambda s, v: s._kstate.__setitem__(331, v))
+    x2c = _native.BackendState(lambda s: s._kstate[_native.CTL_X2C],
+                               lambda s, v: s._kstate.__setitem__(_native.CTL_X2C, v))
+    W_hat = _native.BackendState(lambda s: s._kstate[_native.CTL_W_HAT].reshape(6, _native.NRBF),
+                                 lambda s, v: s._kstate.__setitem__(_native.CTL_W_HAT, np.ravel(v)))
+    Xi_hat = _native.BackendState(lambda s: float(s._kstate[_native.CTL_XI_HAT]),
+                                  lambda s, v: s._kstate.__setitem__(_native.CTL_XI_HAT, v))
+    violations = _native.BackendState(lambda s: int(s._kstate[_native.CTL_VIOLATIONS]),
+                                      lambda s, v: s._kstate.__setitem__(_native.CTL_VIOLATIONS, v))
 
     # -- to implement ------------------------------------------------------------------
     def prepare_dof(self, i, e1, x1m, xdd):
@@ -217,13 +220,13 @@ class FilteredBacksteppingSlave(PythonSlave):
         P.BpM[:] = self.vehicle.BpM.ravel().tolist()
         self._kparams = P
         self._kstate = np.zeros(_native.CONTROLLER_STATE_SIZE)
-        self._kstate[-1] = math.nan  # no communication point counted yet
+        self._kstate[_native.CTL_LAST_COUNTED] = math.nan  # no communication point counted yet
         self._kin = _native.pack_ports(self, self.inp, self.INPUTS)
         self._kout = _native.pack_ports(self, self.out, self.OUTPUTS)
         for name in ("x2c", "W_hat", "Xi_hat", "violations"):
             self.__dict__.pop(name, None)  # the state lives in _kstate from now on
         args = (ctypes.addressof(P), _native.address(self._kstate))
-        self._kargs_init = (*args, _native.address(self._kin))
+        self._kargs = (*args, _native.address(self._kin))
         self._kargs_eval = (*args, _native.address(self._kin), _native.address(self._kout))
         self._k_init, self._k_eval, self._k_adv = (kernel.controller_initialize, kernel.controller_evaluate,
                                                    kernel.controller_advance)
@@ -235,7 +238,7 @@ class FilteredBacksteppingSlave(PythonSlave):
     def _initialize_c(self, t):
         """D5 in C: x2c(0) = alpha_c(0); W_hat(0) = 0, Xi_hat(0) = 0 (D6, the zeroed state)."""
         check_finite_inputs(self, [p.name for p in self.INPUTS])
-        if self._k_init(*self._kargs_init, t):
+        if self._k_init(*self._kargs, t):
             raise ValueError(f"{self.name}: the filter state x2c(0) = alpha_c(0) is not finite at t = {t} s")
 
     def _evaluate_c(self, t):
@@ -244,7 +247,7 @@ class FilteredBacksteppingSlave(PythonSlave):
             self._native_failure(status, f"at t = {t} s")
 
     def _advance_c(self, t, h):
-        status = self._k_adv(*self._kargs_init, t, h)
+        status = self._k_adv(*self._kargs, t, h)
         if status:
             self._native_failure(status, f"over [{t}, {t + h}] s", h)
 

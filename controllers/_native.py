@@ -188,7 +188,13 @@ class ControllerParams(ctypes.Structure):
 
 # status codes of uvcosim_native.h
 OK, E_NONFINITE, E_PITCH, E_STEP = 0, 1, 2, 3
-CONTROLLER_STATE_SIZE = 6 + NDOF * NRBF + 3  # x2c, W_hat (row-major), Xi_hat, violations, last counted t
+# controller state buffer (UVN_CTL_* of uvcosim_native.h): x2c, W_hat (row-major), Xi_hat, violations, last counted t
+CTL_X2C = slice(0, NDOF)
+CTL_W_HAT = slice(NDOF, NDOF + NDOF * NRBF)
+CTL_XI_HAT = NDOF + NDOF * NRBF
+CTL_VIOLATIONS = CTL_XI_HAT + 1
+CTL_LAST_COUNTED = CTL_XI_HAT + 2
+CONTROLLER_STATE_SIZE = CTL_XI_HAT + 3
 OBSERVER_STATE_SIZE = 4 * NDOF  # per DOF x1_hat, x2_hat, q1, q2
 
 
