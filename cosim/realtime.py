@@ -16,7 +16,7 @@ measure per-slave execution time (``slave_ns``: int64 array, one entry per slave
 order) at every step.
 
 Schedule and accounting (all integers, nanoseconds of ``time.monotonic_ns``; the definitions
-the report and ``docs/realtime.md`` use):
+the report and the README use):
 
 - ticks ``T_j = t0 + floor(j * h_ns / RTF)``, j = 0, 1, ...; t0 is the clock when the first
   ``before_step`` is entered. Step i is released at its tick ``T_{j_i}``: ``j_i = i`` plus the
@@ -51,7 +51,7 @@ from typing import Any, Callable
 import numpy as np
 
 #: Default spin before each deadline [us]: covers the sleep overshoot of a virtual machine's
-#: timer (measured 50-220 us p99 on the development machine, see docs/realtime.md).
+#: timer (measured 50-220 us p99 on the development machine, see the README, section "Real-time").
 DEFAULT_SPIN_US = 200.0
 #: SCHED_FIFO priority asked for by default (1..99); 0 means do not ask.
 DEFAULT_RT_PRIORITY = 50
