@@ -24,7 +24,6 @@ both backends.
 """
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import hashlib
 import os
@@ -39,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.slave import Parameter
+from fmu_plant.build import build_lock, older_than_sources  # the FMU and these kernels build alike
 
 BACKENDS = ("auto", "python", "c")
 SOURCE_DIR = Path(__file__).resolve().parent / "native"
@@ -108,23 +108,7 @@ def library_path(directory: Path | None = None) -> Path:
 
 def is_stale(lib: Path) -> bool:
     """True if the library is missing or older than any of its sources."""
-    if not lib.exists():
-        return True
-    built = lib.stat().st_mtime
-    return any(p.stat().st_mtime > built for p in source_files())
-
-
-@contextlib.contextmanager
-def _build_lock(directory: Path):
-    """An exclusive lock file, so that parallel callers build once, one at a time."""
-    directory.mkdir(parents=True, exist_ok=True)
-    with open(directory / ".build.lock", "w") as fh:
-        try:
-            import fcntl
-            fcntl.flock(fh, fcntl.LOCK_EX)
-        except ImportError:  # not POSIX: the atomic rename still protects readers
-            pass
-        yield
+    return older_than_sources(lib, source_files())
 
 
 def build_library(lib: Path) -> Path:
@@ -155,7 +139,7 @@ def ensure_library(force: bool = False) -> Path:
     lib = library_path(directory)
     if not force and not is_stale(lib):
         return lib
-    with _build_lock(directory):
+    with build_lock(directory):
         if force or is_stale(lib):  # another process may have built it while we waited
             build_library(lib)
     return lib

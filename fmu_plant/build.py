@@ -507,16 +507,21 @@ def default_output_dir() -> Path:
     return cache
 
 
+def older_than_sources(target: Path, sources) -> bool:
+    """True if ``target`` is missing or older than any of ``sources`` (also used by controllers/_native.py)."""
+    if not target.exists():
+        return True
+    built = target.stat().st_mtime
+    return any(p.stat().st_mtime > built for p in sources)
+
+
 def is_stale(fmu: Path) -> bool:
     """True if the FMU is missing or older than any of its sources."""
-    if not fmu.exists():
-        return True
-    built = fmu.stat().st_mtime
-    return any(p.stat().st_mtime > built for p in source_files())
+    return older_than_sources(fmu, source_files())
 
 
 @contextlib.contextmanager
-def _build_lock(directory: Path):
+def build_lock(directory: Path):
     """An exclusive lock file, so that parallel callers build once, one at a time."""
     directory.mkdir(parents=True, exist_ok=True)
     with open(directory / ".build.lock", "w") as fh:
@@ -536,7 +541,7 @@ def ensure_fmu(fmi_version: int = 2, force: bool = False, output_dir: Path | Non
     fmu = out / FMU_FILE_NAME[fmi_version]
     if not force and not is_stale(fmu):
         return fmu
-    with _build_lock(out):
+    with build_lock(out):
         if force or is_stale(fmu):  # another process may have built it while we waited
             build_fmu(fmi_version, out)
     return fmu
