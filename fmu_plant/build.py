@@ -49,6 +49,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+import fmu_plant
+
 PACKAGE_DIR = Path(__file__).resolve().parent
 SRC_DIR = PACKAGE_DIR / "src"
 VEHICLE_FILE = PACKAGE_DIR / "rexrov.json"
@@ -329,7 +331,8 @@ def generate_model_description(table: list[Var], token: str, fmi_version: int,
     head = ['<?xml version="1.0" encoding="UTF-8"?>']
     if fmi_version == 2:
         head.append(f'<fmiModelDescription fmiVersion="2.0" modelName="{MODEL_NAME}" guid="{token}" '
-                    f'description={quoteattr(desc)} generationTool="uvcosim fmu_plant/build.py" '
+                    f'version="{fmu_plant.__version__}" description={quoteattr(desc)} '
+                    'generationTool="uvcosim fmu_plant/build.py" '
                     'variableNamingConvention="structured" numberOfEventIndicators="0">')
         head.append(f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER[2]}" '
                     'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" '
@@ -342,7 +345,7 @@ def generate_model_description(table: list[Var], token: str, fmi_version: int,
         head.append("  </CoSimulation>")
     else:
         head.append(f'<fmiModelDescription fmiVersion="3.0" modelName="{MODEL_NAME}" '
-                    f'instantiationToken="{token}" description={quoteattr(desc)} '
+                    f'instantiationToken="{token}" version="{fmu_plant.__version__}" description={quoteattr(desc)} '
                     'generationTool="uvcosim fmu_plant/build.py" variableNamingConvention="structured">')
         head.append(f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER[3]}" '
                     'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true" '

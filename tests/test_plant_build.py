@@ -58,7 +58,7 @@ def test_the_binary_holds_the_same_defaults_as_the_model_description(fmi_version
 
 def test_controllers_model_agrees_with_the_fmu():
     """The controllers' M and B (controllers.vehicle, truth model) equal the FMU's defaults."""
-    vehicle = pytest.importorskip("controllers.vehicle", reason="controllers/vehicle.py is not there")
+    from controllers import vehicle  # a broken project module must fail this contract test, not skip it
     md = fmpy.read_model_description(str(build.ensure_fmu(2)))
     start = {v.name: float(v.start) for v in md.modelVariables if v.start is not None and v.type == "Real"}
     mat = lambda key, r, c: np.array([[start[f"{key}[{i},{j}]"] for j in range(1, c + 1)]  # noqa: E731
@@ -147,3 +147,11 @@ def test_fmpy_compile_rebuilds_from_the_fmus_own_sources(tmp_path, fmi_version):
     plant_a.close()
     plant_b.close()
     np.testing.assert_allclose(a["eta_meas"], b["eta_meas"], rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_model_description_carries_the_project_version(fmi_version):
+    """Results' metadata cite the FMU's version (issue 3 point 5): it is the project's."""
+    import fmu_plant
+    md = fmpy.read_model_description(str(build.ensure_fmu(fmi_version)))
+    assert md.version == fmu_plant.__version__ and md.version != "0+unknown"
