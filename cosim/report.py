@@ -87,6 +87,10 @@ def _rms_of(per_axis, axes: slice):
     return float(np.sqrt(np.mean(values ** 2)))
 
 
+# The scenario the paper's Tables 1 and 2 come from, as read by the spec (D14, D15).
+PAPER_SCENARIO = {"tf": 200.0, "step": 0.001}
+
+
 def tables_markdown(metrics_doc: Mapping) -> str:
     """Markdown of Tables 1 and 2 (ours beside the paper's) and of the secondary metrics."""
     settings = metrics_doc.get("settings", {})
@@ -98,7 +102,15 @@ def tables_markdown(metrics_doc: Mapping) -> str:
              "Chattering = total variation sum_j sum_k |u_j(t_k+1) - u_j(t_k)| (N), our reading of the paper's "
              "\"integral of the variance\". Reachability: |e_i(t_k)| < 1.7 exp(-0.1 t_k) + 0.3 at every step and "
              "axis, on the true error (true) and on the measured error (meas). \"/prop.\" = ratio to the proposed "
-             "controller in the same table; only ratios are comparable with the paper (different vehicle).", ""]
+             "controller in the same table; only ratios are comparable with the paper (different vehicle).", "",
+             "The conventional region controller's default gains (r = 0.1, kappa = 10, alpha_v = 1, K_d = 2 diag(M), "
+             "K_p = diag(M), k_s = 1, theta_v = 0.05 s) are this project's proposals (spec D13): the paper gives "
+             "none, and its verdict and figures depend on them.", ""]
+    if settings.get("tf") != PAPER_SCENARIO["tf"] or settings.get("step") != PAPER_SCENARIO["step"]:
+        # energy and TV grow with Tf and TV depends on h (spec 13): say so next to the paper's numbers
+        lines += [f"**Not the paper's scenario** (Tf = {PAPER_SCENARIO['tf']:g} s, h = {PAPER_SCENARIO['step']:g} s):"
+                  " energy and chattering scale with Tf and the chattering of the switching laws depends on h,"
+                  " so the absolute figures here are not comparable with the paper's columns.", ""]
     for noise in NOISE_CASES:
         if noise not in cases:
             continue

@@ -92,3 +92,14 @@ def test_write_tables(tmp_path):
     values = {(n, c): (2e8, 4e3, True) for n in report.NOISE_CASES for c in report.CONTROLLERS}
     path = report.write_tables(doc_with(values), tmp_path)
     assert path.name == "tables.md" and "### Table 1" in path.read_text() and "### Table 2" in path.read_text()
+
+
+def test_tables_label_the_proposed_gains_and_flag_a_scenario_that_is_not_the_papers():
+    from cosim import report
+    doc = {"settings": {"tf": 200.0, "step": 0.001}, "cases": {}}
+    text = report.tables_markdown(doc)
+    assert "proposals (spec D13)" in text and "Not the paper's scenario" not in text
+    short = report.tables_markdown({"settings": {"tf": 5.0, "step": 0.001}, "cases": {}})
+    assert "Not the paper's scenario" in short
+    coarse = report.tables_markdown({"settings": {"tf": 200.0, "step": 0.01}, "cases": {}})
+    assert "Not the paper's scenario" in coarse
