@@ -26,7 +26,16 @@ Performance function (spec section 8, eq. 51), per DOF (D7): rho(t) = ((rho_0 - 
 exp(-mu_rho t) + rho_inf - eps1)^3 / 6, and z = max(|e1| - eps1, 0)^3 / 6; z < rho is
 equivalent to |e1| < (rho_0 - rho_inf) exp(-mu_rho t) + rho_inf. Barrier guard (6.4): the
 denominators use max(rho - z, 1e-9 rho); every communication point with some rho - z <= 0 is
-counted in ``barrier_violations`` and the run goes on.
+counted in ``barrier_violations`` and the run goes on. The proposed controller refuses to start
+outside the band (``check_initial_condition``, Theorem 1's rho_a(0) > z_1(0); the decision is in
+:meth:`controllers.region_controller.RegionTrackingController.check_initial_condition`).
+
+Parameter ranges (``setup``, ValueError naming parameter, value, range and source, before the
+backend is chosen, so both backends refuse alike): T1 > 0 (3), theta > 0 (27), b3 > 0 (37)/(55),
+rho_b > 0, Gamma1, Gamma2 > 0 (38), beta1, beta2 >= 0 (38; the proof's lambda1 = min(2 b3, beta1,
+beta2) wants > 0, 0 is kept for the no-leakage ablation), sigma > 0 (35), mu_rho > 0 and
+rho_0 > rho_inf > eps1 > 0 (Sec. 3.2, (51): the band contains the dead zone), substep > 0; the
+law's own in ``check_parameters``.
 
 Backends (parameter ``backend``, :mod:`controllers._native`): "python" runs the code below;
 "c" runs the same equations in ``controllers/native/uvcosim_native.c`` (one call per
@@ -45,7 +54,7 @@ import numpy as np
 from cosim.slave import Input, Output, Parameter, PythonSlave
 
 from . import _native
-from ._common import (check_finite_inputs, load_model_of, require_positive, rk4_decay_step,
+from ._common import (check_finite_inputs, load_model_of, require_range, rk4_decay_step,
                       substep_parameter, substeps, vehicle_parameters)
 from .rbf import RBFNetwork, rk4_linear_factors
 from .vehicle import _check_pitch
@@ -159,7 +168,10 @@ class FilteredBacksteppingSlave(PythonSlave):
         return 0.0
 
     def check_parameters(self):
-        pass
+        """The law's own parameter ranges (ValueError); called in setup before the backend is chosen."""
+
+    def check_initial_condition(self, t):
+        """Conditions on the inputs at the first communication point t (ValueError); none by default."""
 
     def native_parameters(self, params):
         """Write the law's own parameters into the C struct ``params`` (uvn_controller_params)."""
@@ -169,13 +181,25 @@ class FilteredBacksteppingSlave(PythonSlave):
     def setup(self, start_time):
         p = self.p
         self._kernel = None  # the Python backend's attributes until the backend is resolved
-        require_positive(self, "theta", "rho_b", "sigma", "substep", "mu_rho")
+        require_range(self, "T1", "T1 is a positive-definite diagonal matrix, paper (3)", low=0.0)
+        require_range(self, "theta", "command filter time constant, paper (27)", low=0.0)
+        require_range(self, "b3", "positive gain of u1, paper (37) and (55)", low=0.0)
+        require_range(self, "rho_b", "positive tanh width, paper (37) and (38)", low=0.0)
+        for name in ("Gamma1", "Gamma2"):
+            require_range(self, name, "positive adaptation gain, paper (38) and (39)", low=0.0)
+        for name in ("beta1", "beta2"):  # the proof's lambda1 = min(2 b3, beta1, beta2) > 0 wants > 0; 0 is the no-leakage ablation
+            require_range(self, name, "leakage of the adaptive law, paper (38)", low=0.0, low_inclusive=True)
+        require_range(self, "sigma", "RBF width, paper (35)", low=0.0)
+        require_range(self, "mu_rho", "decay rate of the performance function, Sec. 3.2 and (51)", low=0.0)
+        require_range(self, "eps1", "eps1 is a positive vector, the dead zone of H_n (25)", low=0.0)
+        require_range(self, "substep", "internal RK4 step", low=0.0)
         if p["ff_sign"] not in FF_SIGNS:
             raise ValueError(f"{self.name}: parameter 'ff_sign' = {p['ff_sign']!r}: expected one of {tuple(FF_SIGNS)}")
         for i in range(6):
-            if not (p["rho_0"][i] > p["rho_inf"][i] > p["eps1"][i] >= 0.0):
-                raise ValueError(f"{self.name}: DOF {i + 1}: need rho_0 > rho_inf > eps1 >= 0 (51), got rho_0 = "
-                                 f"{p['rho_0'][i]}, rho_inf = {p['rho_inf'][i]}, eps1 = {p['eps1'][i]}")
+            if not (p["rho_0"][i] > p["rho_inf"][i] > p["eps1"][i] > 0.0):
+                raise ValueError(f"{self.name}: DOF {i + 1}: need rho_0 > rho_inf > eps1 > 0 (Sec. 3.2, (51): the band "
+                                 f"must contain the dead zone), got rho_0 = {p['rho_0'][i]}, rho_inf = "
+                                 f"{p['rho_inf'][i]}, eps1 = {p['eps1'][i]}")
         self.check_parameters()
         self.vehicle = load_model_of(self)
         if self.vehicle.n_thrusters != self.ports["u"].size:
@@ -238,6 +262,7 @@ class FilteredBacksteppingSlave(PythonSlave):
     def _initialize_c(self, t):
         """D5 in C: x2c(0) = alpha_c(0); W_hat(0) = 0, Xi_hat(0) = 0 (D6, the zeroed state)."""
         check_finite_inputs(self, [p.name for p in self.INPUTS])
+        self.check_initial_condition(t)
         if self._k_init(*self._kargs, t):
             raise ValueError(f"{self.name}: the filter state x2c(0) = alpha_c(0) is not finite at t = {t} s")
 
@@ -303,6 +328,7 @@ class FilteredBacksteppingSlave(PythonSlave):
     def initialize(self, t):
         """D5: x2c(0) = alpha_c(0); W_hat(0) = 0, Xi_hat(0) = 0 (D6)."""
         check_finite_inputs(self, [p.name for p in self.INPUTS])
+        self.check_initial_condition(t)
         x1m, e1 = self._held()
         held = self._prepare(e1.tolist(), x1m.tolist(), self.inp["x_d_dot"].tolist())
         self.x2c, _, _ = self._alpha_all(t, held)

@@ -1,4 +1,4 @@
-"""Pieces shared by the observer and controller slaves: vehicle parameters, sub-stepping, checks, RK4."""
+"""Pieces shared by the observer and controller slaves: vehicle parameters, sub-stepping, parameter range checks, RK4."""
 from __future__ import annotations
 
 import math
@@ -37,11 +37,47 @@ def substeps(h: float, substep: float) -> tuple[int, float]:
     return n, h / n
 
 
-def require_positive(slave, *names):
-    for name in names:
-        value = np.asarray(slave.p[name])
-        if not np.all(value > 0):
-            raise ValueError(f"{slave.name}: parameter {name!r} = {slave.p[name]!r} must be > 0")
+def _range_text(low, high, low_inclusive, high_inclusive):
+    if low is not None and high is not None:
+        return f"in {'[' if low_inclusive else '('}{low:g}, {high:g}{']' if high_inclusive else ')'}"
+    if low is not None:
+        return f"{'>=' if low_inclusive else '>'} {low:g}"
+    return f"{'<=' if high_inclusive else '<'} {high:g}"
+
+
+def require_range(slave, name, source, low=None, high=None, low_inclusive=False, high_inclusive=False):
+    """Parameter ``name`` of ``slave`` (scalar or per-DOF vector) lies in the given interval, else ValueError.
+
+    The message names the slave, the parameter, the offending value (and its DOF for a vector),
+    the allowed range and ``source``, where the condition comes from (e.g. "paper (9)").
+    """
+    value = slave.p[name]
+    values = np.atleast_1d(np.asarray(value, dtype=float))
+    for i, x in enumerate(values.tolist()):
+        ok = ((low is None or (x >= low if low_inclusive else x > low)) and
+              (high is None or (x <= high if high_inclusive else x < high)))
+        if not ok:
+            where = f" at DOF {i + 1} (of {values.tolist()})" if values.size > 1 else ""
+            shown = x if values.size > 1 else value
+            why = f" ({source})" if source else ""
+            raise ValueError(f"{slave.name}: parameter {name!r} = {shown!r}{where} must be "
+                             f"{_range_text(low, high, low_inclusive, high_inclusive)}{why}")
+
+
+def require_hurwitz_error_matrix(slave, source):
+    """Per DOF, A0 = [[T1 - L1, 1], [-T1^2 - L2, -T1]] Hurwitz, else ValueError naming T1, L1, L2 and the poles.
+
+    det(sI - A0) = s^2 + L1 s + (T1 L1 + L2), so A0 is Hurwitz iff L1 > 0 and T1 L1 + L2 > 0
+    (a 2 x 2 matrix is Hurwitz iff its trace is < 0 and its determinant > 0).
+    """
+    T1, L1, L2 = (np.broadcast_to(np.asarray(slave.p[n], dtype=float), (6,)).tolist() for n in ("T1", "L1", "L2"))
+    for i in range(6):
+        if not (L1[i] > 0.0 and T1[i] * L1[i] + L2[i] > 0.0):
+            poles = np.roots([1.0, L1[i], T1[i] * L1[i] + L2[i]])
+            raise ValueError(f"{slave.name}: DOF {i + 1}: gains T1 = {T1[i]!r}, L1 = {L1[i]!r}, L2 = {L2[i]!r} give the "
+                             f"observer error matrix A0 = [[T1 - L1, 1], [-T1^2 - L2, -T1]] the poles "
+                             f"{np.round(poles, 4).tolist()}: not Hurwitz (unstable); need L1 > 0 and "
+                             f"T1 L1 + L2 > 0 ({source})")
 
 
 def check_finite_inputs(slave, names):

@@ -19,6 +19,7 @@ from __future__ import annotations
 from cosim.slave import Parameter
 
 from ._backstepping_family import FilteredBacksteppingSlave
+from ._common import require_range
 
 
 class BacksteppingController(FilteredBacksteppingSlave):
@@ -40,9 +41,16 @@ class BacksteppingController(FilteredBacksteppingSlave):
             setattr(params, name, self.p[name])
 
     def check_parameters(self):
+        """b1, b2, b4 > 0 and the finite-time exponents bs_gamma1, bs_gamma2 in (0, 1), (54)-(55).
+
+        The band parameters (eps1, rho_0, ...) are checked as for the proposed controller but only
+        feed the diagnostics here, so there is no initial-condition check.
+        """
+        for name in ("b1", "b2"):
+            require_range(self, name, "positive gain of alpha_c, paper (54)", low=0.0)
+        require_range(self, "b4", "positive gain of sig(e2, gamma2), paper (55), D9", low=0.0)
         for name in ("bs_gamma1", "bs_gamma2"):
-            if not self.p[name] > 0:
-                raise ValueError(f"{self.name}: parameter {name!r} = {self.p[name]!r} must be > 0")
+            require_range(self, name, "exponent of sig(., gamma) in (54)-(55), paper gamma1 = gamma2 = 1/3", low=0.0, high=1.0)
 
     def prepare_dof(self, i, e1, x1m, xdd):
         """(alpha_c of (54), z) of DOF i: alpha_c is constant over a step (no time dependence)."""

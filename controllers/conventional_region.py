@@ -29,7 +29,7 @@ import numpy as np
 
 from cosim.slave import Input, Output, Parameter, PythonSlave
 
-from ._common import check_finite_inputs, load_model_of, require_positive, substep_parameter, substeps, vehicle_parameters
+from ._common import check_finite_inputs, load_model_of, require_range, substep_parameter, substeps, vehicle_parameters
 from .rbf import RBFNetwork, rk4_linear_factors
 from .vehicle import J_apply, J_inv_apply, J_transpose_apply
 
@@ -63,12 +63,27 @@ class ConventionalRegionController(PythonSlave):
                    "F_hat": ["eta_meas", "nu_hat"],
                    "e1": ["eta_meas", "x_d"]}
 
+    def check_parameters(self):
+        """Ranges of (56) and the D12/D13 proposals (ValueError naming the parameter, value and range).
+
+        r > 0 (region radius of fp = (e^2 - r^2)/2), kappa > 0, alpha_v > 0, K_d, K_p > 0 (as
+        kd_over_m, kp_over_m > 0), k_s >= 0 (0: no switching term), theta_v > 0 (D12), Gamma1 > 0,
+        beta1 >= 0 (0: no leakage), sigma > 0 (35), substep > 0.
+        """
+        for name, source in (("r", "inner region radius r_i of (56), D13"), ("kappa", "potential gain of (56), D13"),
+                             ("alpha_v", "position-loop gain of v_s (56), D13"),
+                             ("kd_over_m", "K_d positive-definite in (56), D13"),
+                             ("kp_over_m", "K_p positive-definite in (56), D13"),
+                             ("theta_v", "dirty-derivative time constant, D12"),
+                             ("Gamma1", "positive adaptation gain, (38) with v_tilde, D11"),
+                             ("sigma", "RBF width, paper (35)"), ("substep", "internal RK4 step")):
+            require_range(self, name, source, low=0.0)
+        require_range(self, "k_s", "switching gain of (56), D13 (0: none)", low=0.0, low_inclusive=True)
+        require_range(self, "beta1", "leakage of the adaptive law, D11 (0: none)", low=0.0, low_inclusive=True)
+
     def setup(self, start_time):
         p = self.p
-        require_positive(self, "theta_v", "sigma", "substep")
-        for name in ("r", "kappa", "alpha_v", "kd_over_m", "kp_over_m", "k_s", "Gamma1", "beta1"):
-            if not np.all(np.asarray(p[name]) >= 0):
-                raise ValueError(f"{self.name}: parameter {name!r} = {p[name]!r} must be >= 0")
+        self.check_parameters()
         self.vehicle = load_model_of(self)
         if self.vehicle.n_thrusters != self.ports["u"].size:
             raise ValueError(f"{self.name}: the vehicle file has {self.vehicle.n_thrusters} thrusters, output u has "

@@ -28,7 +28,8 @@ import numpy as np
 
 from cosim.slave import Input, Output, Parameter, PythonSlave
 
-from ._common import check_finite_inputs, load_model_of, substep_parameter, substeps, vehicle_parameters
+from ._common import (check_finite_inputs, load_model_of, require_hurwitz_error_matrix, require_range,
+                      substep_parameter, substeps, vehicle_parameters)
 from .vehicle import J_inv_apply
 
 
@@ -62,10 +63,21 @@ class HighGainObserver(PythonSlave):
     ]
     FEEDTHROUGH = {"nu_hat": ["eta_meas"]}
 
+    def check_parameters(self):
+        """T1 >= 0 (the paper's 0), substep > 0, and error poles in the open left half-plane.
+
+        The linear part of the estimation error is d/dt (D1, D2) = A (D1, D2) per DOF, A =
+        [[T1 - L1, 1], [-T1^2 - L2, -T1]], det(sI - A) = s^2 + L1 s + (T1 L1 + L2): Hurwitz iff
+        L1 > 0 and T1 L1 + L2 > 0 (for T1 = 0: s^2 + L1 s + L2 with L1, L2 > 0). An unstable A is
+        an error (the observer (57) has no other term that could stabilise it).
+        """
+        require_range(self, "T1", "coordinate gain of (57), paper 0", low=0.0, low_inclusive=True)
+        require_range(self, "substep", "internal RK4 step", low=0.0)
+        require_hurwitz_error_matrix(self, "the high-gain observer (57): s^2 + L1 s + (T1 L1 + L2) must be Hurwitz")
+
     def setup(self, start_time):
         p = self.p
-        if not p["substep"] > 0:
-            raise ValueError(f"{self.name}: parameter 'substep' = {p['substep']!r} must be > 0")
+        self.check_parameters()
         self.vehicle = load_model_of(self)
         if self.vehicle.n_thrusters != self.ports["u"].size:
             raise ValueError(f"{self.name}: the vehicle file has {self.vehicle.n_thrusters} thrusters, input u has "
@@ -73,10 +85,6 @@ class HighGainObserver(PythonSlave):
         T1, L1, L2 = p["T1"], p["L1"], p["L2"]
         # per DOF y = (x1_hat, x2_hat): y' = A y + b, b = (L1 eta_meas, drive + L2 eta_meas)
         self._A = np.stack([np.array([[T1[i] - L1[i], 1.0], [-T1[i] ** 2 - L2[i], -T1[i]]]) for i in range(6)])
-        poles = np.linalg.eigvals(self._A)
-        if np.any(poles.real >= 0):
-            raise ValueError(f"{self.name}: gains T1 = {T1.tolist()}, L1 = {L1.tolist()}, L2 = {L2.tolist()} give "
-                             f"observer error poles {np.round(poles, 4).tolist()} with Re >= 0 (unstable)")
         self._propagators = {}
         self.state = np.zeros((6, 2))
 

@@ -49,7 +49,8 @@ import numpy as np
 
 from cosim.slave import Input, Output, Parameter, PythonSlave
 
-from ._common import (check_finite_inputs, load_model_of, require_positive, substep_parameter, substeps,
+from ._common import (check_finite_inputs, load_model_of, require_hurwitz_error_matrix, require_range,
+                      substep_parameter, substeps,
                       vehicle_parameters)
 from . import _native
 from .vehicle import J_inv_apply, _check_pitch
@@ -103,12 +104,7 @@ class NussbaumObserver(PythonSlave):
     def setup(self, start_time):
         p = self.p
         self._kernel = None  # the Python backend's attributes until the backend is resolved
-        require_positive(self, "P1", "P2", "k4", "k6", "p_tau", "substep")
-        for name, lo, hi in (("alpha", 0.0, 1.0), ("obs_gamma1", 0.0, 1.0)):
-            if not lo < p[name] < hi:
-                raise ValueError(f"{self.name}: parameter {name!r} = {p[name]!r} must lie in ({lo}, {hi}) (paper (9))")
-        if not p["obs_gamma2"] > 1.0:
-            raise ValueError(f"{self.name}: parameter 'obs_gamma2' = {p['obs_gamma2']!r} must be > 1 (paper (9))")
+        self.check_parameters()
         self.vehicle = load_model_of(self)
         if self.vehicle.n_thrusters != self.ports["u"].size:
             raise ValueError(f"{self.name}: the vehicle file has {self.vehicle.n_thrusters} thrusters, input u has "
@@ -127,6 +123,33 @@ class NussbaumObserver(PythonSlave):
         kernel = _native.resolve_backend(self)  # after every check: bad parameters fail the same on both
         if kernel is not None:
             self._setup_kernel(kernel)
+
+    def check_parameters(self):
+        """The ranges of (3), (9), (11) (ValueError naming the parameter, its value and the range).
+
+        T1 > 0 (positive-definite diagonal, (3)); alpha, obs_gamma1 in (0, 1), obs_gamma2 > 1,
+        k0..k6, a1, a2 > 0, P1, P2 > 0 (positive-definite diagonal) as stated under (9); p1(t) =
+        p2(t) = p0 + tanh(t/p_tau) positive for t >= 0: p0 > 0, p_tau > 0. L1, L2 may be any
+        finite numbers (L2 < 0 in the paper), but A0 = [[T1 - L1, 1], [-T1^2 - L2, -T1]] must be
+        Hurwitz per axis (L1 > 0 and T1 L1 + L2 > 0).
+
+        DECISION: a non-Hurwitz A0 is an error, not a warning. Lemma 2's condition (11) with
+        P = diag(P1, P2) > 0 gives P A0 + A0^T P < -(2/eps0) P P - Psi <= 0, a Lyapunov
+        inequality that only a Hurwitz A0 can satisfy; such gains have no guarantee from the
+        paper at all (and the high-gain observer (57) treats its unstable gains the same way).
+        """
+        require_range(self, "T1", "T1 is a positive-definite diagonal matrix, paper (3)", low=0.0)
+        for name in ("alpha", "obs_gamma1"):
+            require_range(self, name, "paper (9)", low=0.0, high=1.0)
+        require_range(self, "obs_gamma2", "paper (9)", low=1.0)
+        for name in ("k0", "k1", "k2", "k3", "k4", "k5", "k6", "a1", "a2"):
+            require_range(self, name, "a positive constant, paper (9)", low=0.0)
+        for name in ("P1", "P2"):
+            require_range(self, name, "positive-definite diagonal matrix, paper (9) and (11)", low=0.0)
+        require_range(self, "p0", "p1(t) = p2(t) = p0 + tanh(t/p_tau) are positive, paper (9)", low=0.0)
+        require_range(self, "p_tau", "time constant of p1(t), p2(t), paper (9)", low=0.0)
+        require_range(self, "substep", "internal RK4 step", low=0.0)
+        require_hurwitz_error_matrix(self, "Lemma 2: (11) with P > 0 needs A0 Hurwitz")
 
     # -- C backend -------------------------------------------------------------------------
     def _setup_kernel(self, kernel):

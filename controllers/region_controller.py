@@ -16,9 +16,14 @@ rho_b = 2, Gamma1 = 0.5, beta1 = 0.6, Gamma2 = 0.1, beta2 = 0.05.
 """
 from __future__ import annotations
 
+import math
+
 from cosim.slave import Parameter
 
-from ._backstepping_family import GUARD, FilteredBacksteppingSlave
+from ._backstepping_family import GUARD, FilteredBacksteppingSlave, performance_function
+from ._common import require_range
+
+AXES = ("x", "y", "z", "phi", "theta", "psi")
 
 
 class RegionTrackingController(FilteredBacksteppingSlave):
@@ -37,8 +42,32 @@ class RegionTrackingController(FilteredBacksteppingSlave):
         params.b1, params.b2, params.l1 = self.p["b1"], self.p["b2"], self.p["l1"]
 
     def check_parameters(self):
-        if not self.p["l1"] > 0:
-            raise ValueError(f"{self.name}: parameter 'l1' = {self.p['l1']!r} must be > 0 (29)")
+        """b1, b2 > 0 (29), (49): lambda2 = min(lambda1, b1) > 0; l1 > 0, the exponent in (29) and (30)."""
+        require_range(self, "b1", "positive gain of alpha_c, paper (29) and (49)", low=0.0)
+        require_range(self, "b2", "positive gain of alpha_c, paper (29)", low=0.0)
+        require_range(self, "l1", "positive exponent of z/(rho - z) in alpha_c, paper (29)", low=0.0)
+
+    def check_initial_condition(self, t):
+        """Theorem 1 needs rho_ai(0) > z_1i(0) on every axis (Sec. 3.2), i.e. |e_1i(t0)| < b(t0): else ValueError.
+
+        DECISION: a violated barrier at the first communication point is an error, not a counted
+        violation. Spec 6.4 (count every step with rho - z <= 0 and go on) is about a run whose
+        initial condition holds, where a violation is an outcome to measure; at t0 it is a choice
+        of rho_0 that does not fit the initial error (the paper: "the initial condition of rho_a
+        should be chosen to guarantee rho_ai(0) > z_1i(0)"), and with the guard g = 1e-9 rho the
+        barrier term C = H2/g would start at ~1e9 times its size. Equivalent form (51):
+        z < rho  <=>  |e1| < b(t) = (rho_0 - rho_inf) exp(-mu_rho t) + rho_inf.
+        """
+        e1 = (self.inp["eta_meas"] - self.inp["x_d"]).tolist()
+        for i, (rho_0, rho_inf, mu_rho, eps1) in enumerate(self._band):
+            excess = max(abs(e1[i]) - eps1, 0.0)
+            rho, _ = performance_function(t, rho_0, rho_inf, mu_rho, eps1)
+            if not rho - excess ** 3 / 6.0 > 0.0:
+                band = (rho_0 - rho_inf) * math.exp(-mu_rho * t) + rho_inf
+                raise ValueError(f"{self.name}: initial condition outside the performance band on axis {AXES[i]} "
+                                 f"(DOF {i + 1}): |e1(t0)| = |eta_meas - x_d| = {abs(e1[i]):.6g} >= b(t0) = {band:.6g} "
+                                 f"at t0 = {t} s; Theorem 1 needs rho_a(0) > z_1(0) (Sec. 3.2, (51)): raise rho_0 "
+                                 f"above {abs(e1[i]):.6g} or start closer to the path")
 
     def prepare_dof(self, i, e1, x1m, xdd):
         """(H1 sign(e1), H2 sign(e1), z, x_d_dot - T1 eta_meas) of DOF i, constant over a step."""
