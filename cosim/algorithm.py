@@ -102,6 +102,10 @@ class FixedStepAlgorithm:
     ``wants_slave_timing = True`` makes the loop measure each slave's time per step
     (``time.perf_counter_ns``; ``slave_ns`` is an int64 array in ``self.order``), otherwise
     ``slave_ns`` is None.
+
+    ``run`` sets up every slave that is not set up yet (``System.set_up``); a slave already set
+    up in the checking phase (``LoadedSystem.prepare``, for the start time of this run) is not set
+    up again. Every slave set up is terminated when ``run`` ends.
     """
 
     def __init__(self, system: System, step: float, start: float = 0.0, stop: float | None = None,
@@ -172,6 +176,15 @@ class FixedStepAlgorithm:
                             raise _Failure(None, self.start, e, f"observer {type(obs).__name__}") from e
                     started_observers.append(obs)
                 for slave in self.order:
+                    prepared_for = self.system.set_up.get(slave.name)
+                    if prepared_for is not None:  # set up in the checking phase: never twice
+                        set_up.append(slave)
+                        if prepared_for != self.start:
+                            raise _Failure(slave.name, self.start, ValueError(
+                                f"the slave was set up for start time {prepared_for!r} s, "
+                                f"the run starts at {self.start!r} s"))
+                        continue
+                    self.system.set_up[slave.name] = self.start
                     try:
                         slave.setup(self.start)
                     except BaseException as e:
@@ -231,7 +244,11 @@ class FixedStepAlgorithm:
                 problems.append("Ctrl-C during shutdown, held until the results were written")
             interrupted = False
 
+        # also the slaves prepared in the checking phase that a failure kept the run from reaching
+        set_up = list(set_up) + [self.system.slaves[n] for n in self.system.set_up
+                                 if all(s.name != n for s in set_up)]
         for slave in set_up:
+            self.system.set_up.pop(slave.name, None)
             try:
                 slave.terminate()
             except KeyboardInterrupt:

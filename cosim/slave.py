@@ -6,7 +6,9 @@ variables ``eta_meas[1]`` .. ``eta_meas[6]`` and is connected as a whole.
 
 The master drives every slave through the same small protocol (see :class:`Slave`):
 
-1. ``set_parameter(name, value)`` for each parameter given by the system, then ``setup(t0)``;
+1. ``set_parameter(name, value)`` for each parameter given by the system, then ``setup(t0)``
+   exactly once (``System.setup_slaves``, in the checking phase of a system file, before any
+   output file exists; a bad parameter value should raise ValueError here, naming it);
 2. at every communication point t_k, in dependency order: ``set_input`` for each connected
    input, then ``update_outputs(t_k)`` once (outputs are evaluated at t_k from the slave's
    state at t_k and its inputs at t_k), then ``get_output`` for the outputs it needs;
@@ -34,8 +36,8 @@ class SlaveError(RuntimeError):
 class Port:
     """One named port of a slave.
 
-    ``start`` is the value an input holds until (or unless) it is connected; for a parameter it
-    is the default. Parameters may also be strings, booleans or integers (``kind`` tells).
+    ``start`` is the value an input holds until (or unless) it is connected (None: the input must
+    be connected); for a parameter it is the default. Parameters may also be strings, booleans or integers (``kind`` tells).
     """
 
     name: str
@@ -59,7 +61,10 @@ class Port:
         return [f"{self.name}[{i}]" for i in range(1, self.size + 1)]
 
 
-def Input(name, size=1, unit="", description="", start=0.0) -> Port:
+def Input(name, size=1, unit="", description="", start=None) -> Port:
+    """An input port. Without ``start`` it is required: a system that leaves it unconnected is an
+    error before the run; with ``start`` (a number, or ``size`` numbers) it may stay unconnected
+    and then holds that value. The slave's buffer ``self.inp[name]`` starts at ``start`` or 0."""
     return Port(name, "input", size, unit, description, start)
 
 

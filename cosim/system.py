@@ -81,12 +81,15 @@ class System:
         system.add(Accumulator("acc"))
         system.connect("c.y", "acc.u")
         system.check()           # unconnected inputs, algebraic loops
+        system.setup_slaves(0.0) # optional: set up before the run (errors of every slave at once)
     """
 
     def __init__(self):
         self.slaves: dict[str, Slave] = {}
         self.connections: list[Connection] = []
         self._source_of: dict[tuple[str, str], Connection] = {}
+        #: slave name -> the start time (s) its ``setup`` ran for; emptied by ``terminate_slaves``
+        self.set_up: dict[str, float] = {}
 
     # -- building ----------------------------------------------------------------------
     def add(self, slave: Slave) -> Slave:
@@ -175,6 +178,41 @@ class System:
                 raise ConfigurationError(f"input {name}.{port.name} is not connected and has no start value",
                                          ("input", name, port.name))
         return self.evaluation_order()
+
+    # -- setting up (once per run) ------------------------------------------------------
+    def setup_slaves(self, start_time: float) -> list[tuple[str, BaseException]]:
+        """Call ``setup(start_time)`` on every slave not yet set up, in declaration order.
+
+        Every slave is tried, so that all bad parameter values are found at once; returns the
+        (slave name, exception) of those that failed (a failed slave still counts as set up:
+        ``terminate`` frees what a half-done setup made). Ctrl-C terminates the slaves set up so
+        far and propagates.
+        """
+        failures: list[tuple[str, BaseException]] = []
+        for name, slave in self.slaves.items():
+            if name in self.set_up:
+                continue
+            self.set_up[name] = float(start_time)
+            try:
+                slave.setup(float(start_time))
+            except KeyboardInterrupt:
+                self.terminate_slaves()
+                raise
+            except Exception as e:
+                failures.append((name, e))
+        return failures
+
+    def terminate_slaves(self) -> list[tuple[str, BaseException]]:
+        """``terminate()`` every slave that was set up (each once, even if another fails); return
+        the (slave name, exception) of those whose terminate failed."""
+        failures: list[tuple[str, BaseException]] = []
+        for name in list(self.set_up):
+            del self.set_up[name]
+            try:
+                self.slaves[name].terminate()
+            except Exception as e:
+                failures.append((name, e))
+        return failures
 
     def feedthrough_edges(self) -> list[Connection]:
         """Connections whose target input is read directly by an output of the target slave."""
