@@ -66,7 +66,9 @@ class ProgressBar:
 def make_recorders(loaded, output_dir: Path, buffering: str = "stream") -> list:
     """One :class:`cosim.recorder.Recorder` per record block; ``buffering`` ``"stream"`` or ``"memory"``."""
     from cosim.recorder import Recorder
-    run_info = {"system_file": str(loaded.path), "system_sha256": loaded.sha256}
+    run_info = {"system_file": str(loaded.path), "system_sha256": loaded.sha256,
+                # what was set (file and --set, per slave) and the --set texts: tells runs of one file apart
+                "parameters": getattr(loaded, "parameters", {}), "overrides": list(getattr(loaded, "overrides", []))}
     return [Recorder(loaded.system, Path(output_dir) / spec.file, spec.variables, spec.decimation, spec.format,
                      run_info, buffering=buffering) for spec in loaded.records]
 
@@ -81,7 +83,9 @@ def run_system_file(path: str | Path, output_dir: str | Path | None = None, over
                     progress: bool = False, plot: bool = False, buffering: str | None = None):
     """Load, check and run a system file; return the :class:`cosim.algorithm.RunResult`.
 
-    Raises :class:`cosim.systemfile.SystemFileError` (nothing run) for a bad file or override.
+    Raises :class:`cosim.systemfile.SystemFileError` (nothing run, nothing written) for a bad file,
+    override or parameter value (the slaves are set up, ``LoadedSystem.prepare``, before the
+    output directory is made).
     A failing slave or Ctrl-C does not raise: ``result.status`` says so and the results up to
     that point are on disk. ``result.output_files`` lists the files written.
 
@@ -93,13 +97,18 @@ def run_system_file(path: str | Path, output_dir: str | Path | None = None, over
     from cosim.systemfile import load_system
     loaded = load_system(path, overrides=overrides, stop_time=stop_time, step=step)
     out = Path(output_dir) if output_dir is not None else default_output_dir(path)
-    out.mkdir(parents=True, exist_ok=True)
     paced = is_paced(hooks)
     recorders = make_recorders(loaded, out, buffering or ("memory" if paced else "stream"))
-    all_hooks = list(hooks) + ([ProgressBar()] if progress and not paced else [])
-    s = loaded.settings
-    algorithm = FixedStepAlgorithm(loaded.system, s.step, s.start, n_steps=s.n_steps, observers=recorders,
-                                   hooks=all_hooks)
+    loaded.prepare()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        all_hooks = list(hooks) + ([ProgressBar()] if progress and not paced else [])
+        s = loaded.settings
+        algorithm = FixedStepAlgorithm(loaded.system, s.step, s.start, n_steps=s.n_steps, observers=recorders,
+                                       hooks=all_hooks)
+    except BaseException:
+        loaded.system.terminate_slaves()  # set up but never run: free the FMU instances
+        raise
     result = algorithm.run()
     result.output_files = [r.path for r in recorders] + [r.meta_path for r in recorders]
     if plot:
@@ -236,13 +245,27 @@ def run_main(argv: Sequence[str] | None = None) -> int:
             print("(uvcosim run --record-buffering stream writes as the run goes, at the cost of file I/O "
                   "inside a paced loop)", file=sys.stderr)
         return EXIT_CONFIG
+    try:  # every slave's setup, before any output file exists: bad parameter values exit 64
+        loaded.prepare()
+    except SystemFileError as e:
+        for line in e.lines():
+            print(f"error: {line}", file=sys.stderr)
+        return EXIT_CONFIG
+    except KeyboardInterrupt:
+        print("error: interrupted while setting up the slaves", file=sys.stderr)
+        return EXIT_INTERRUPTED
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
+        loaded.system.terminate_slaves()
         print(f"error: cannot write to the output directory {str(out)!r}: {e}", file=sys.stderr)
         return EXIT_FAILED
-    algorithm = FixedStepAlgorithm(loaded.system, settings.step, settings.start, n_steps=settings.n_steps,
-                                   observers=recorders, hooks=hooks)
+    try:
+        algorithm = FixedStepAlgorithm(loaded.system, settings.step, settings.start, n_steps=settings.n_steps,
+                                       observers=recorders, hooks=hooks)
+    except BaseException:
+        loaded.system.terminate_slaves()
+        raise
     result = None
     try:
         result = algorithm.run()
@@ -343,6 +366,9 @@ def _inspect(argv) -> int:
                       f" (decimation {r.decimation}, {r.format})\n")
         return EXIT_OK
     from cosim.fmu_slave import FmuSlave, resolve_fmu
+    if Path(target).is_dir():
+        print(f"error: {target}: is a directory, not an FMU (.fmu) or a system file (.toml)", file=sys.stderr)
+        return EXIT_CONFIG
     try:
         path = resolve_fmu(target, Path.cwd())
         slave = FmuSlave(Path(path).stem, path)

@@ -26,6 +26,12 @@ Format::
 Every mistake is collected (not only the first) and raised as :class:`SystemFileError`, whose
 ``errors`` are (file, line, message) triples; nothing is run. tomllib gives no positions, so the
 lines come from a small scanner of the raw text (:func:`locate_keys`).
+
+:func:`load_system` is cheap: it builds the slaves and sets their parameters, nothing more.
+:meth:`LoadedSystem.prepare` then sets every slave up (the values only a slave's ``setup`` can
+judge: an FMU's initialization, a controller's parameter ranges) and reports their mistakes the
+same way, at the line of the parameter a message names (or the ``--set`` that gave it).
+``uvcosim run`` and :func:`cosim.run_cli.run_system_file` do both before any output file exists.
 """
 from __future__ import annotations
 
@@ -41,7 +47,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from cosim.algorithm import steps_between
 from cosim.recorder import FORMATS, resolve_variables
-from cosim.slave import Slave
+from cosim.slave import Slave, SlaveError
 from cosim.system import SLAVE_NAME, AlgebraicLoopError, ConfigurationError, System, _suggest
 
 TOP_LEVEL = ("simulation", "slaves", "connections", "record", "description", "title")
@@ -80,16 +86,57 @@ class RecordSpec:
 
 @dataclass
 class LoadedSystem:
+    """What :func:`load_system` read and checked. The slaves are built and their parameters set,
+    but not set up: :meth:`prepare` does that (the checking of parameter values that only a
+    slave's ``setup`` can do), then a :class:`cosim.algorithm.FixedStepAlgorithm` runs it.
+
+    ``parameters``: slave -> {parameter: value} as given by the file and the overrides (an
+    override replaces the file's value); ``overrides``: the ``--set`` texts (or ``"slave.var"``
+    keys of a mapping) in the order given.
+    """
+
     system: System
     settings: SimulationSettings
     records: list[RecordSpec]
     path: Path
     sha256: str
     order: list[str] = field(default_factory=list)
+    parameters: dict[str, dict[str, Any]] = field(default_factory=dict)
+    overrides: list[str] = field(default_factory=list)
+    #: slave -> {parameter: (file or --set label, line or None)}: where each given value came from
+    parameter_origins: dict[str, dict[str, tuple[str, int | None]]] = field(default_factory=dict, repr=False)
+    #: slave -> line of its [slaves.NAME] table
+    slave_lines: dict[str, int | None] = field(default_factory=dict, repr=False)
 
     def __iter__(self):
         """``system, settings, records = load_system(path)`` also works."""
         return iter((self.system, self.settings, self.records))
+
+    def prepare(self) -> "LoadedSystem":
+        """Set up every slave (``setup(start)``: a Python slave builds what its parameters
+        describe, an FMU is instantiated, given its parameters and initialized) before anything
+        runs or is written. Raises :class:`SystemFileError` with the mistakes of ALL slaves, each
+        at the line of the parameter its message names (the ``--set`` that gave it, if one did),
+        else at the slave's table; the slaves are then terminated. Returns self.
+
+        The algorithm does not set up a prepared slave again. A prepared system that will not be
+        run should be released with ``loaded.system.terminate_slaves()``.
+        """
+        failures = self.system.setup_slaves(self.settings.start)
+        if not failures:
+            return self
+        self.system.terminate_slaves()
+        errors = []
+        for name, exc in failures:
+            message = str(exc) if isinstance(exc, (ValueError, SlaveError)) and str(exc) else (
+                f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)
+            message = message.removeprefix(f"{name}: ")  # the slave is named once
+            origin = _origin_of(message, self.parameter_origins.get(name, {}))
+            where, line = origin if origin else (str(self.path), self.slave_lines.get(name))
+            if origin and where != str(self.path):
+                message = message.replace(f" from {where}", "")
+            errors.append((where, line, f"slave '{name}': {message}"))
+        raise SystemFileError(errors)
 
 
 # -- positions of keys in the raw text ------------------------------------------------------
@@ -264,6 +311,20 @@ class _Errors:
         self.items.append((where, None, message))
 
 
+def _origin_of(message: str, origins: dict[str, tuple[str, int | None]]) -> tuple[str, int | None] | None:
+    """Where the parameter that an error message names was given: the given parameter whose name
+    appears first in the message as ``name =``, ``'name'`` or ``name[i] =``; None if none does."""
+    best = None
+    for name, origin in origins.items():
+        base = re.escape(name.split("[")[0])
+        pattern = (rf"(?<![\w.])(?:['\"]{base}(?:\[[\d,\s]+\])?['\"]"
+                   rf"|{base}(?:\[[\d,\s]+\])?\s*=)")
+        m = re.search(pattern, message)
+        if m and (best is None or m.start() < best[0]):
+            best = (m.start(), origin)
+    return best[1] if best else None
+
+
 def _is_number(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
@@ -273,9 +334,10 @@ def _file_label(path: Path) -> str:
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:
-    """``"slave.var=VALUE"`` -> (slave, var, value); VALUE is read as a TOML value, else a string."""
-    if "=" not in text or "." not in text.split("=", 1)[0]:
-        raise ValueError(f"--set {text!r}: expected slave.variable=VALUE")
+    """``"slave.var=VALUE"`` -> (slave, var, value); VALUE is read as a TOML value, else a string.
+    Raises ValueError (the caller names the ``--set``)."""
+    if not isinstance(text, str) or "=" not in text or "." not in text.split("=", 1)[0]:
+        raise ValueError("expected slave.variable=VALUE")
     target, raw = text.split("=", 1)
     slave, var = target.strip().split(".", 1)
     raw = raw.strip()
@@ -286,22 +348,29 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     return slave, var.strip().strip('"'), value
 
 
-def _as_overrides(overrides) -> list[tuple[str, str, str, Any]]:
+def _as_overrides(overrides, errors: "_Errors") -> list[tuple[str, str, str, Any, str]]:
     """Normalise overrides: a mapping {"slave.var": value} or "slave.var=VALUE" strings.
-    Returns (label, slave, variable, value)."""
+    Returns (label, slave, variable, value, text); a malformed one is reported and left out."""
     if not overrides:
         return []
     result = []
     if isinstance(overrides, Mapping):
         for key, value in overrides.items():
-            if "." not in key:
-                raise ValueError(f"override {key!r}: expected slave.variable")
+            if not isinstance(key, str) or "." not in key:
+                errors.add_at(f"override {key!r}", "expected slave.variable")
+                continue
             slave, var = key.split(".", 1)
-            result.append((f"--set {key}", slave, var, value))
+            result.append((f"--set {key}", slave, var, value, key))
+    elif isinstance(overrides, str):
+        errors.add_at(f"overrides {overrides!r}", "expected a list of slave.variable=VALUE texts or a mapping")
     else:
         for text in overrides:
-            slave, var, value = parse_override(text)
-            result.append((f"--set {text}", slave, var, value))
+            try:
+                slave, var, value = parse_override(text)
+            except ValueError as e:
+                errors.add_at(f"--set {text}" if isinstance(text, str) else f"--set {text!r}", str(e))
+                continue
+            result.append((f"--set {text}", slave, var, value, text))
     return result
 
 
@@ -352,8 +421,10 @@ def _make_slave(name: str, spec: dict, base_dir: Path, errors: _Errors) -> Slave
         return None
 
 
-def _set_parameters(slave: Slave, params: dict, errors: _Errors, base: tuple, label: str) -> None:
+def _set_parameters(slave: Slave, params: dict, errors: _Errors, base: tuple, label: str) -> bool:
+    """Set the file's parameters of one slave; report each bad one; True if all were accepted."""
     first = tuple(getattr(slave, "STRUCTURAL_PARAMETERS", ("size",)))
+    ok = True
     for key in sorted(params, key=lambda k: (k not in first,)):
         try:
             slave.set_parameter(key, params[key], where=label)
@@ -361,6 +432,8 @@ def _set_parameters(slave: Slave, params: dict, errors: _Errors, base: tuple, la
             message = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
             message = message.removeprefix(f"{slave.name}: ")  # the slave is named once
             errors.add(base + (key,), f"slave '{slave.name}': {message}")
+            ok = False
+    return ok
 
 
 def load_system(path: str | Path, overrides=None, stop_time: float | None = None,
@@ -383,7 +456,9 @@ def load_system(path: str | Path, overrides=None, stop_time: float | None = None
         message = str(e)
         m = re.search(r"\(at line (\d+), column \d+\)", message)
         line = int(m.group(1)) if m else None
-        message = re.sub(r"\s*\(at line \d+, column \d+\)", "", message)
+        if line is None and "(at end of document)" in message:  # tomllib names no line there
+            line = text.count("\n") + (0 if text.endswith("\n") else 1)
+        message = re.sub(r"\s*\(at (line \d+, column \d+|end of document)\)", "", message)
         m = re.match(r"Cannot declare \('slaves', '([^']+)'\) twice", message)
         if m:
             first = re.search(rf"^[ \t]*\[[ \t]*slaves[ \t]*\.[ \t]*{re.escape(m.group(1))}[ \t]*\]", text, re.M)
@@ -442,6 +517,8 @@ def load_system(path: str | Path, overrides=None, stop_time: float | None = None
     # [slaves.*]
     system = System()
     broken: set[str] = set()
+    given: dict[str, dict[str, Any]] = {}
+    origins: dict[str, dict[str, tuple[str, int | None]]] = {}
     slaves = data.get("slaves", {})
     if not isinstance(slaves, dict) or not slaves:
         errors.add(("slaves",), "no slaves: add at least one [slaves.NAME] table")
@@ -470,6 +547,8 @@ def load_system(path: str | Path, overrides=None, stop_time: float | None = None
             errors.add(("slaves", name, "parameters"), f"slave '{name}': parameters must be a table")
         else:
             _set_parameters(slave, params, errors, ("slaves", name, "parameters"), f"{label} slaves.{name}")
+            given[name] = dict(params)
+            origins[name] = {key: (label, errors.line("slaves", name, "parameters", key)) for key in params}
         try:
             system.add(slave)
         except ConfigurationError as e:
@@ -477,21 +556,24 @@ def load_system(path: str | Path, overrides=None, stop_time: float | None = None
             broken.add(name)
 
     # --set overrides
-    try:
-        parsed = _as_overrides(overrides)
-    except ValueError as e:
-        errors.add_at("--set", str(e))
-        parsed = []
-    for origin, slave_name, var, value in parsed:
+    override_texts: list[str] = []
+    for origin, slave_name, var, value, text in _as_overrides(overrides, errors):
+        override_texts.append(text)
         if slave_name in broken:
             continue
         if slave_name not in system.slaves:
-            errors.add_at(origin, f"unknown slave {slave_name!r} (slaves: {', '.join(system.slaves)})")
+            errors.add_at(origin, f"unknown slave {slave_name!r} (slaves: {', '.join(system.slaves)})"
+                                  f"{_suggest(slave_name, system.slaves)}")
             continue
         try:
             system.slaves[slave_name].set_parameter(var, value, where=origin)
         except (KeyError, ValueError, TypeError) as e:
-            errors.add_at(origin, e.args[0] if isinstance(e, KeyError) and e.args else str(e))
+            message = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
+            message = message.removeprefix(f"{slave_name}: ").replace(f" from {origin}", "")  # said once
+            errors.add_at(origin, f"slave '{slave_name}': {message}")
+            continue
+        given.setdefault(slave_name, {})[var] = value
+        origins.setdefault(slave_name, {})[var] = (origin, None)
 
     # connections
     connections = data.get("connections", [])
@@ -579,7 +661,9 @@ def load_system(path: str | Path, overrides=None, stop_time: float | None = None
 
     if errors.items:
         raise SystemFileError(errors.items)
-    return LoadedSystem(system, settings, records, path, hashlib.sha256(raw).hexdigest(), order)
+    return LoadedSystem(system, settings, records, path, hashlib.sha256(raw).hexdigest(), order,
+                        parameters=given, overrides=override_texts, parameter_origins=origins,
+                        slave_lines={name: errors.line("slaves", name) for name in system.slaves})
 
 
 def _index_of(entries: list, connection) -> int:
