@@ -5,7 +5,10 @@ n (``M[i,j]`` for i = 1..r, j = 1..c form a port of size r*c, row-major); units 
 come from the model description. Only Real (FMI 2) / Float64 (FMI 3) inputs and outputs become
 ports; parameters may be Real, Integer, Boolean or String.
 
-The instance is created once, in ``setup``; every output is read with ONE getReal/getFloat64
+The instance is created once, in ``setup``, which also sets the parameters and goes through
+initialization mode (enter and exit: the FMU checks its parameters there), so that a bad value
+fails in the master's checking phase, before any output file exists; inputs are then set in
+step mode before the first ``doStep``; every output is read with ONE getReal/getFloat64
 call per ``update_outputs`` into a preallocated buffer (``get_output`` returns a view of it),
 and inputs are set by value reference through preallocated ctypes arrays: no lookup by name
 during a run. Direct feedthrough comes from ModelStructure: an output listed with a
@@ -19,6 +22,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import math
 import os
 import re
 import shutil
@@ -35,6 +39,46 @@ _MATRIX = re.compile(r"^(?P<base>.+)\[(?P<i>\d+),\s*(?P<j>\d+)\]$")
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 _REAL_TYPES = ("Real", "Float64", "Float32")
 _INT_TYPES = ("Integer", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64", "Enumeration")
+
+
+#: The value range of each FMI integer type: FMI 2.0 Integer and Enumeration are int32; FMI 3.0
+#: enumerations are set as Int64.
+INTEGER_RANGES = {"Integer": (-2**31, 2**31 - 1), "Int8": (-2**7, 2**7 - 1), "UInt8": (0, 2**8 - 1),
+                  "Int16": (-2**15, 2**15 - 1), "UInt16": (0, 2**16 - 1), "Int32": (-2**31, 2**31 - 1),
+                  "UInt32": (0, 2**32 - 1), "Int64": (-2**63, 2**63 - 1), "UInt64": (0, 2**64 - 1)}
+
+
+def integer_range(fmi_type: str, fmi_version: int) -> tuple[str, int, int]:
+    """(C type name, lowest, highest) of an FMI integer variable type."""
+    if fmi_type == "Enumeration":
+        fmi_type = "Integer" if fmi_version == 2 else "Int64"
+    low, high = INTEGER_RANGES[fmi_type]
+    c_name = "int32" if fmi_type == "Integer" else fmi_type.lower()
+    return c_name, low, high
+
+
+def integer_value_error(name: str, value: Any, where: str | None, fmi_type: str = "Integer",
+                        fmi_version: int = 2) -> str | None:
+    """Why ``value`` cannot be set to the FMI integer variable ``name`` (None if it can): not an
+    integer, or out of the type's range. ``uvcosim reproduce`` words its seed errors with it."""
+    c_name, low, high = integer_range(fmi_type, fmi_version)
+    where = f" from {where}" if where else ""
+    if isinstance(value, (bool, np.bool_)):
+        return f"parameter {name!r} = {value!r}{where}: expected an integer"
+    if isinstance(value, (int, np.integer)):
+        exact = int(value)
+    else:
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            return f"parameter {name!r} = {value!r}{where}: expected an integer"
+        if not math.isfinite(number) or not number.is_integer():
+            return f"parameter {name!r} = {value!r}{where}: expected an integer"
+        exact = int(number)
+    if not low <= exact <= high:
+        return (f"parameter {name!r} = {value!r}{where}: out of range of the FMU's {fmi_type} "
+                f"({c_name}: {low} .. {high})")
+    return None
 
 
 def _kind(var) -> str:
@@ -283,12 +327,12 @@ class FmuSlave(Slave):
             raise SlaveError(f"{self.name}: parameter {name!r} set after setup; parameters are applied "
                              "before initialization")
         values = self._coerce(label, value, shape, kind, len(variables) if len(variables) > 1 else _size_of(variables[0]),
-                              where)
+                              where, variables[0].type, self.fmi_version)
         self._pending[tuple(v.name for v in variables)] = (kind, [v.valueReference for v in variables], values,
                                                            variables[0].type)
 
     @staticmethod
-    def _coerce(name, value, shape, kind, size, where) -> list:
+    def _coerce(name, value, shape, kind, size, where, fmi_type="Integer", fmi_version=2) -> list:
         if kind == "string":
             if not isinstance(value, str):
                 raise ValueError(f"parameter {name!r} = {value!r} from {where}: expected a string")
@@ -314,10 +358,15 @@ class FmuSlave(Slave):
             raise ValueError(f"parameter {name!r} from {where}: expected {size} value(s), got {arr.size}")
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"parameter {name!r} = {value!r} from {where}: not a finite number")
-        if kind == "integer":
-            if not np.all(arr == np.round(arr)) or isinstance(value, bool):
-                raise ValueError(f"parameter {name!r} = {value!r} from {where}: expected an integer")
-            return [int(v) for v in arr.ravel()]
+        if kind == "integer":  # exact Python ints where given: 2**32 must not pass through float
+            flat = np.ravel(np.asarray(value, dtype=object)) if not isinstance(value, bool) else [value]
+            for element in flat:
+                problem = integer_value_error(name, element, where, fmi_type, fmi_version)
+                if problem:
+                    if size > 1:
+                        problem = problem.replace(f"{name!r} = {element!r}", f"{name!r} = {value!r} (element {element!r})")
+                    raise ValueError(problem)
+            return [int(v) if isinstance(v, (int, np.integer)) else int(float(v)) for v in flat]
         return [float(v) for v in arr.ravel()]
 
     # -- lifecycle -----------------------------------------------------------------------
@@ -367,6 +416,7 @@ class FmuSlave(Slave):
             self._call("setupExperiment", None, start_time)
             self._apply_parameters()
             self._call("enterInitializationMode")
+            self._call("exitInitializationMode")  # the FMU checks its parameters here: fail in setup
         else:
             from fmpy.fmi3 import FMU3Slave
             self._fmu = FMU3Slave(guid=md.instantiationToken, unzipDirectory=self._unzip_dir,
@@ -379,6 +429,8 @@ class FmuSlave(Slave):
                                  + (f"; FMU log: {self.log[-1]}" if self.log else "")) from None
             self._apply_parameters()
             self._call("enterInitializationMode", None, start_time)
+            self._call("exitInitializationMode")  # FMI 3: co-simulation enters step mode here
+        self._initialized = True
         self._prepare_exchange()
 
     def _apply_parameters(self) -> None:
@@ -449,10 +501,6 @@ class FmuSlave(Slave):
             raise self._fail(self._names[1], status)
 
     def update_outputs(self, t: float) -> None:
-        if not self._initialized:
-            # first communication point: inputs at t0 are set in initialization mode
-            self._call("exitInitializationMode")  # FMI 3: co-simulation enters step mode here
-            self._initialized = True
         status = self._get_outputs()
         if status > 1:
             raise self._fail(self._names[0], status)

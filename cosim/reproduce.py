@@ -78,14 +78,28 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer seed") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: a seed is a non-negative integer")
-    return value
+def _seed(variable: str):
+    """An argparse type for a seed of the plant FMU's Integer parameter ``variable``: exactly the
+    values the FMU accepts (any int32, also written 1e3), refused with the FMU slave's wording."""
+    from cosim.fmu_slave import integer_value_error
+
+    def parse(text: str) -> int:
+        try:
+            value: int | float = int(text)
+        except ValueError:
+            try:
+                value = float(text)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"{text!r} is not an integer seed") from None
+            if not (math.isfinite(value) and value.is_integer()):
+                raise argparse.ArgumentTypeError(f"{text!r} is not an integer seed") from None
+        # builtin:RexROV is FMI 2.0, where Integer is int32
+        problem = integer_value_error(variable, value, None, "Integer", 2)
+        if problem:
+            raise argparse.ArgumentTypeError(problem)
+        return int(value)
+
+    return parse
 
 
 def parse_cases(text: str) -> list[tuple[str, str]]:
@@ -120,9 +134,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tf", type=_positive_float, default=DEFAULT_TF, help="final time Tf [s] (default 200)")
     p.add_argument("--step", type=_positive_float, default=DEFAULT_STEP,
                    help="communication step h [s] (default 0.001)")
-    p.add_argument("--seed-current", type=_seed, default=DEFAULT_SEED_CURRENT,
+    p.add_argument("--seed-current", type=_seed("seed_current"), default=DEFAULT_SEED_CURRENT,
                    help="seed of the ocean-current streams (default 1)")
-    p.add_argument("--seed-noise", type=_seed, default=DEFAULT_SEED_NOISE,
+    p.add_argument("--seed-noise", type=_seed("seed_noise"), default=DEFAULT_SEED_NOISE,
                    help="seed of the sensor-noise stream (default 2)")
     p.add_argument("--cases", default="all",
                    help="all (default), or a comma list of controllers (proposed, backstepping, conventional), "
