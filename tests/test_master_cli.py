@@ -57,15 +57,22 @@ def test_cli_overrides_step_stop_and_parameters(tmp_path, capsys):
 
 def test_cli_failure_exit_1_with_partial_results(tmp_path, capsys):
     system = tmp_path / "fail.toml"
-    system.write_text('connections = ["clock.y -> bad.u"]\n[simulation]\nstep = 0.1\nstop = 10.0\n'
+    system.write_text('connections = ["clock.y -> bad.u"]\n[simulation]\nstep = 0.1\nstop = 200.0\n'
                       '[slaves.clock]\npython = "cosim.toy_slaves:Clock"\n'
-                      '[slaves.bad]\npython = "cosim.toy_slaves:FailAt"\nparameters = { fail_time = 0.25 }\n')
+                      '[slaves.bad]\npython = "cosim.toy_slaves:FailAt"\nparameters = { fail_time = 100.05 }\n')
     out = tmp_path / "o"
     assert run_main([str(system), "-o", str(out), "--plot"]) == 1
     err = capsys.readouterr().err
-    assert "error: slave 'bad' at t = 0.3 s: RuntimeError: deliberate failure in do_step" in err
+    assert "error: slave 'bad' at t = 100.1 s: RuntimeError: deliberate failure in do_step" in err
     _, data = read_csv(out / "results.csv")
-    assert np.array_equal(data[:, 0], [0.0, 0.1, 0.2, 0.30000000000000004])
+    # rows k = 0 .. 1001 (the failing step's point is recorded); time is k*h from the integer k.
+    # Over 1001 steps of 0.1 s accumulated time t += h differs from k*h in most rows, so this
+    # comparison tells the two apart (the guard below makes sure it still can).
+    k = np.arange(1002)
+    accumulated = np.concatenate([[0.0], np.cumsum(np.full(1001, 0.1))])
+    assert np.count_nonzero(accumulated != k * 0.1) > 100
+    assert np.array_equal(data[:, 0], k * 0.1)
+    assert np.array_equal(data[:, 1], k * 0.1)  # Clock's y is t, and bad.u holds it
     assert (out / "results.png").stat().st_size > 1000
     assert json.loads((out / "results.csv.meta.json").read_text())["completed"] is False
 

@@ -14,6 +14,7 @@ from cosim.fmu_slave import FmuSlave
 from cosim.recorder import Recorder
 from cosim.run_cli import run_system_file
 from cosim.system import System
+from fmu_plant import build  # a plain import: a broken project module must fail, not skip
 
 SYSTEMS = Path(__file__).parent / "systems"
 sys.path.append(str(SYSTEMS))
@@ -22,7 +23,6 @@ from unit_slaves import control_law  # noqa: E402
 
 @pytest.fixture(scope="module")
 def fmu_path():
-    build = pytest.importorskip("fmu_plant.build")
     return Path(build.ensure_fmu(fmi_version=2))
 
 
@@ -181,7 +181,6 @@ def test_fmu_metadata_in_the_result_file(fmu_path, tmp_path):
 
 @pytest.fixture(scope="module")
 def fmu3_path():
-    build = pytest.importorskip("fmu_plant.build")
     return Path(build.ensure_fmu(fmi_version=3))
 
 

@@ -161,7 +161,7 @@ def test_all_mistakes_are_reported_at_once(tmp_path):
 @pytest.mark.parametrize("override, message", [
     ("nope.value=1", "unknown slave 'nope'"),
     ("src.valeu=1", "no parameter 'valeu'"),
-    ("src.value=abc", "parameter 'value' = 'abc' from --set src.value=abc: expected a number"),
+    ("src.value=abc", "slave 'src': parameter 'value' = 'abc': expected a number"),  # the --set is named once
     ("src.value=[1, 2]", "expected 1 value(s), got 2"),
     ("srcvalue", "expected slave.variable=VALUE"),
 ])
