@@ -26,7 +26,7 @@ Performance function (spec section 8, eq. 51), per DOF (D7): rho(t) = ((rho_0 - 
 exp(-mu_rho t) + rho_inf - eps1)^3 / 6, and z = max(|e1| - eps1, 0)^3 / 6; z < rho is
 equivalent to |e1| < (rho_0 - rho_inf) exp(-mu_rho t) + rho_inf. Barrier guard (6.4): the
 denominators use max(rho - z, 1e-9 rho); every communication point with some rho - z <= 0 is
-counted in ``barrier_violations`` and the run goes on. The proposed controller refuses to start
+counted in ``barrier_violations`` and the run goes on. The proposed controller warns when it starts
 outside the band (``check_initial_condition``, Theorem 1's rho_a(0) > z_1(0); the decision is in
 :meth:`controllers.region_controller.RegionTrackingController.check_initial_condition`).
 
@@ -171,7 +171,7 @@ class FilteredBacksteppingSlave(PythonSlave):
         """The law's own parameter ranges (ValueError); called in setup before the backend is chosen."""
 
     def check_initial_condition(self, t):
-        """Conditions on the inputs at the first communication point t (ValueError); none by default."""
+        """Checks of the inputs at the first communication point t (warn or raise); none by default."""
 
     def native_parameters(self, params):
         """Write the law's own parameters into the C struct ``params`` (uvn_controller_params)."""

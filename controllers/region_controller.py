@@ -17,6 +17,7 @@ rho_b = 2, Gamma1 = 0.5, beta1 = 0.6, Gamma2 = 0.1, beta2 = 0.05.
 from __future__ import annotations
 
 import math
+import warnings
 
 from cosim.slave import Parameter
 
@@ -48,15 +49,16 @@ class RegionTrackingController(FilteredBacksteppingSlave):
         require_range(self, "l1", "positive exponent of z/(rho - z) in alpha_c, paper (29)", low=0.0)
 
     def check_initial_condition(self, t):
-        """Theorem 1 needs rho_ai(0) > z_1i(0) on every axis (Sec. 3.2), i.e. |e_1i(t0)| < b(t0): else ValueError.
+        """Theorem 1 needs rho_ai(0) > z_1i(0) on every axis (Sec. 3.2), i.e. |e_1i(t0)| < b(t0): else a warning.
 
-        DECISION: a violated barrier at the first communication point is an error, not a counted
-        violation. Spec 6.4 (count every step with rho - z <= 0 and go on) is about a run whose
-        initial condition holds, where a violation is an outcome to measure; at t0 it is a choice
-        of rho_0 that does not fit the initial error (the paper: "the initial condition of rho_a
-        should be chosen to guarantee rho_ai(0) > z_1i(0)"), and with the guard g = 1e-9 rho the
-        barrier term C = H2/g would start at ~1e9 times its size. Equivalent form (51):
-        z < rho  <=>  |e1| < b(t) = (rho_0 - rho_inf) exp(-mu_rho t) + rho_inf.
+        DECISION: a violated barrier at the first communication point is warned about (a
+        RuntimeWarning naming the axis, |e1(t0)| and b(t0)) and then treated like any other lost
+        region (issue 4, spec 6.4): the guard keeps u finite, the step is counted in
+        ``barrier_violations`` and the run goes on, so that the failure shows in the results. It
+        is usually a choice of rho_0 that does not fit the initial error (the paper: "the initial
+        condition of rho_a should be chosen to guarantee rho_ai(0) > z_1i(0)"); with the guard
+        g = 1e-9 rho the barrier term C = H2/g then starts huge, which the results will show.
+        Equivalent form (51): z < rho  <=>  |e1| < b(t) = (rho_0 - rho_inf) exp(-mu_rho t) + rho_inf.
         """
         e1 = (self.inp["eta_meas"] - self.inp["x_d"]).tolist()
         for i, (rho_0, rho_inf, mu_rho, eps1) in enumerate(self._band):
@@ -64,10 +66,11 @@ class RegionTrackingController(FilteredBacksteppingSlave):
             rho, _ = performance_function(t, rho_0, rho_inf, mu_rho, eps1)
             if not rho - excess ** 3 / 6.0 > 0.0:
                 band = (rho_0 - rho_inf) * math.exp(-mu_rho * t) + rho_inf
-                raise ValueError(f"{self.name}: initial condition outside the performance band on axis {AXES[i]} "
+                warnings.warn(f"{self.name}: initial condition outside the performance band on axis {AXES[i]} "
                                  f"(DOF {i + 1}): |e1(t0)| = |eta_meas - x_d| = {abs(e1[i]):.6g} >= b(t0) = {band:.6g} "
                                  f"at t0 = {t} s; Theorem 1 needs rho_a(0) > z_1(0) (Sec. 3.2, (51)): raise rho_0 "
-                                 f"above {abs(e1[i]):.6g} or start closer to the path")
+                                 f"above {abs(e1[i]):.6g} or start closer to the path; the run goes on and "
+                                 f"counts the lost region in barrier_violations", RuntimeWarning, stacklevel=2)
 
     def prepare_dof(self, i, e1, x1m, xdd):
         """(H1 sign(e1), H2 sign(e1), z, x_d_dot - T1 eta_meas) of DOF i, constant over a step."""

@@ -3,7 +3,7 @@
 Every parameter with a meaningful range is refused in ``setup()`` with a ValueError that names the
 parameter, the bad value, the allowed range and the paper's equation it comes from; both backends
 pass through the same Python checks (they run before the C setup). The paper's defaults pass.
-The proposed controller also refuses an initial error outside its performance band (Sec. 3.2).
+The proposed controller warns about an initial error outside its performance band (Sec. 3.2) and goes on, counting it.
 """
 from __future__ import annotations
 
@@ -183,7 +183,7 @@ def start(ctl, eta, t0):
 
 @pytest.mark.parametrize("backend", ["python", pytest.param("c", marks=pytest.mark.skipif(not C_AVAILABLE,
                                                                                        reason="no C backend"))])
-def test_initial_error_outside_the_band_is_an_error_naming_axis_error_and_bound(backend):
+def test_initial_error_outside_the_band_is_warned_counted_and_finite(backend):
     ctl = RegionTrackingController("ctl", backend=backend)
     ctl.setup(0.0)
     start(ctl, ETA_PAPER0, 0.0)  # the paper's initial condition: inside (spec 8)
@@ -200,9 +200,12 @@ def test_initial_error_outside_the_band_is_an_error_naming_axis_error_and_bound(
             assert ctl.get_output("rho_minus_z")[i] > 0
             ctl = RegionTrackingController("ctl", backend=backend)
             ctl.setup(t0)
-            with pytest.raises(ValueError) as info:
+            with pytest.warns(RuntimeWarning) as info:
                 start(ctl, outside, t0)
-            message = str(info.value)
+            message = str(info[0].message)
+            # the region is lost from the start: counted, and u stays finite (issue 4 point 5)
+            assert ctl.get_output("barrier_violations")[0] == 1
+            assert np.all(np.isfinite(ctl.get_output("u")))
             assert f"axis {name} (DOF {i + 1})" in message, message
             assert f"|e1(t0)| = |eta_meas - x_d| = {b0 * (1 + 1e-9):.6g}" in message, message
             assert f"b(t0) = {b0:.6g}" in message and "Sec. 3.2" in message, message
@@ -216,11 +219,11 @@ def test_initial_band_follows_rho_0_and_time():
     start(ctl, eta, 0.0)
     ctl = RegionTrackingController("ctl", backend="python")
     ctl.setup(10.0)
-    with pytest.raises(ValueError, match=re.escape(f"b(t0) = {band(10.0):.6g} at t0 = 10.0 s")):
+    with pytest.warns(RuntimeWarning, match=re.escape(f"b(t0) = {band(10.0):.6g} at t0 = 10.0 s")):
         start(ctl, eta, 10.0)
     ctl = RegionTrackingController("ctl", backend="python", rho_0=1.2)
     ctl.setup(0.0)
-    with pytest.raises(ValueError, match=r"raise rho_0 above 1\.5"):
+    with pytest.warns(RuntimeWarning, match=r"raise rho_0 above 1\.5"):
         start(ctl, eta, 0.0)
 
 
