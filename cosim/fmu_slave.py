@@ -236,6 +236,8 @@ def resolve_fmu(spec: str, base_dir: Path | None = None) -> Path:
     path = Path(spec)
     if not path.is_absolute() and base_dir is not None:
         path = Path(base_dir) / path
+    if path.is_dir():
+        raise ValueError(f"{str(path)!r} is a directory, not an FMU file")
     if not path.is_file():
         raise ValueError(f"FMU file {str(path)!r} does not exist")
     return path
@@ -389,6 +391,9 @@ class FmuSlave(Slave):
 
     def setup(self, start_time: float) -> None:
         import fmpy
+        if self._fmu is not None:  # never a second instance without freeing the first
+            raise SlaveError(f"{self.name}: setup called twice without terminate")
+        self._initialized = self._terminated = False  # a terminated slave may be set up again
         self._unzip_dir = fmpy.extract(str(self.path))
         md = self.md
         if self.fmi_version == 2:

@@ -27,8 +27,10 @@ byte-identical, because both format the same float64 rows with the same format:
 
 Beside every result file, ``<file>.meta.json`` holds the columns with units and descriptions, the
 step, decimation, start and stop, the buffering, the system file's sha256, the versions of the
-project, fmpy and every FMU, and ``"completed"`` with the failure message if any. It is written
-when the run starts (``"completed": false``) and rewritten when it ends.
+project, fmpy and every FMU, for a system file the parameter values it and ``--set`` gave
+(``"parameters"``: slave -> {parameter: value}) and the ``--set`` texts (``"overrides"``), and
+``"completed"`` with the failure message if any. It is written when the run starts
+(``"completed": false``) and rewritten when it ends.
 
 A row k is recorded when k % decimation == 0 (k = 0 .. N), so the last point t_N is recorded
 only when N is a multiple of the decimation.

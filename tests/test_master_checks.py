@@ -319,6 +319,16 @@ def test_inspect_of_a_directory_says_so(tmp_path, capsys):
     assert "does not exist" not in err
 
 
+def test_an_fmu_path_that_is_a_directory_says_so(tmp_path):
+    (tmp_path / "plant.fmu").mkdir()
+    path = tmp_path / "dir.toml"
+    path.write_text('[simulation]\nstep = 0.1\nstop = 1.0\n[slaves.plant]\nfmu = "plant.fmu"  # MARK\n')
+    with pytest.raises(SystemFileError) as e:
+        load_system(path)
+    [(file, line, message)] = e.value.errors
+    assert line == line_with(path.read_text(), "MARK") and message == f"slave 'plant': {str(tmp_path / 'plant.fmu')!r} is a directory, not an FMU file"
+
+
 @pytest.mark.parametrize("text, marker", [
     ("[simulation]\nstep = 0.1\nstop = = 1  # MARK\n", "MARK"),
     ("[simulation]\nstep = 0.1\nstop = \"1  # MARK\n", "MARK"),
@@ -333,3 +343,18 @@ def test_a_toml_syntax_error_carries_file_and_line(tmp_path, text, marker):
     [(file, line, message)] = e.value.errors
     assert (file, line) == (str(path), line_with(text, marker)) and message.startswith("TOML syntax: ")
     assert "(at " not in message
+
+
+def test_an_fmu_slave_is_never_instantiated_twice_without_being_freed(fmu2):
+    plant = FmuSlave("plant", fmu2)
+    plant.setup(0.0)
+    try:
+        with pytest.raises(Exception, match="setup called twice without terminate"):
+            plant.setup(0.0)
+    finally:
+        plant.terminate()
+    assert plant._fmu is None
+    plant.setup(0.0)  # after terminate it may be set up again, and freed again
+    assert plant._fmu is not None
+    plant.terminate()
+    assert plant._fmu is None
