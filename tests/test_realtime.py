@@ -546,11 +546,15 @@ def test_scheduler_falls_back_when_sched_fifo_is_refused(monkeypatch, nice_allow
         assert setting.mode == "SCHED_OTHER" and setting.refused[1] == "nice -10: Permission denied"
 
 
-def test_a_run_that_fails_in_setup_still_gets_a_report(tmp_path, capsys):
+def test_a_run_that_fails_before_its_first_step_still_gets_a_report(tmp_path, capsys):
+    # a bad parameter is now refused before the run (exit 64); what can still fail before the
+    # first step is the recorder: its file's folder is in fact a file
     from cosim.run_cli import run_main
     system = tmp_path / "fails.toml"
-    system.write_text('[simulation]\nstep = 0.001\nstop = 0.1\n\n[slaves.f]\npython = "cosim.toy_slaves:FailAt"\n'
-                      'parameters = { phase = "bogus" }\n')
+    system.write_text('[simulation]\nstep = 0.001\nstop = 0.1\n\n[slaves.c]\npython = "cosim.toy_slaves:Clock"\n\n'
+                      '[[record]]\nfile = "sub/results.csv"\n')
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "sub").write_text("")
     code = run_main([str(system), "-o", str(tmp_path / "out"), "--real-time", "--timing-steps"])
     assert code == 1
     report = json.loads((tmp_path / "out" / realtime.TIMING_JSON).read_text())
