@@ -318,6 +318,8 @@ class FixedStepAlgorithm:
             except Exception as e:
                 raise _Failure(None, t, e, f"observer {type(obs).__name__}") from e
 
+    # Two loops on purpose: the untimed one is the hot path and pays for no clock read; keep
+    # their exchange and failure handling the same when changing either.
     def _loop(self, n_steps, befores, afters, progress) -> None:
         order = self.order
         steppers = [s.do_step for s in order]

@@ -106,34 +106,22 @@ def _non_negative_float(text: str) -> float:
     return value
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be an integer >= 1")
-    return value
+def _int_option(low: int, high: int | None, what: str, bounds: str):
+    """An argparse type: an integer in [low, high] (high None: no upper bound), else a message."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if value < low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(bounds.format(text=repr(text)))
+        return value
+    return parse
 
 
-def _rt_priority(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if not 0 <= value <= 99:
-        raise argparse.ArgumentTypeError(f"SCHED_FIFO priority {text!r} must be in 0..99 (0: do not ask)")
-    return value
-
-
-def _cpu_index(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a CPU number") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"CPU number {text!r} must be >= 0")
-    return value
+_positive_int = _int_option(1, None, "an integer", "{text} must be an integer >= 1")
+_rt_priority = _int_option(0, 99, "an integer", "SCHED_FIFO priority {text} must be in 0..99 (0: do not ask)")
+_cpu_index = _int_option(0, None, "a CPU number", "CPU number {text} must be >= 0")
 
 
 def add_arguments(parser) -> None:
