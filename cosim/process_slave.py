@@ -35,6 +35,14 @@ the signal (or exit code), raised from the call in progress, so that the master 
 says the run did not complete. The child ignores SIGINT (Ctrl-C reaches the whole process group:
 the master decides) and enables :mod:`faulthandler`, so a crash prints its Python stack.
 
+A child that hangs (an FMU in an endless loop, a deadlock) is not silent either: a watchdog
+thread of the master kills a child that has not answered within ``reply_timeout`` seconds
+(slave table key, default :data:`REPLY_TIMEOUT_S`; ``inf`` waits for ever), and the run ends as
+for a death, the message saying ``did not answer ... within N s``. The watchdog only reads a
+time stamp the channel writes around each blocking receive, so the per-step cost is two
+attribute writes (a socket time-out instead would add a ``poll`` system call to every receive,
+about 4 us per round trip measured here).
+
 Several slaves may share one child: ``process = "NAME"`` (any name but ``"same"`` and
 ``"separate"``) puts every slave that gives the same name into one child process, e.g. the
 controller side of a HIL bench (:class:`ChildProcess`; their ``cpu`` and ``rt_priority`` must
@@ -58,6 +66,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from typing import Any
 
@@ -74,6 +83,11 @@ MAX_MESSAGE = 1 << 20
 TERMINATE_TIMEOUT_S = 5.0
 #: Fields before the inputs in a command: op, t, h, slave index in its child.
 CMD_HEADER = 4
+#: Default ``reply_timeout`` [s]: the longest the master waits for any one answer of a child
+#: (its setup, an ``update_outputs``, a pipelined ``do_step``) before it kills the child and
+#: fails the run. Long enough for a slow setup (an LMI design, an FMU's initialization), short
+#: enough that a hung child does not hold a bench, or its recorded rows, hostage.
+REPLY_TIMEOUT_S = 60.0
 
 
 def describe_exit(returncode: int | None) -> str:
@@ -98,8 +112,14 @@ class ChildProcess:
     ``group``: the ``process`` name (``"separate"``: a child of its own).
     """
 
-    def __init__(self, group: str, cpu: int | None, rt_priority: int):
+    def __init__(self, group: str, cpu: int | None, rt_priority: int, reply_timeout: float = REPLY_TIMEOUT_S):
+        if not reply_timeout > 0:  # also refuses NaN
+            raise ValueError(f"reply_timeout = {reply_timeout!r} s: expected a positive number of seconds (or inf)")
         self.group, self.cpu, self.rt_priority = group, cpu, int(rt_priority)
+        self.reply_timeout = float(reply_timeout)
+        self.waiting_since = 0  # time.monotonic_ns() while the master waits for an answer, else 0
+        self.timed_out = False
+        self._watchdog_stop: threading.Event | None = None
         self.proc: subprocess.Popen | None = None
         self.sock: socket.socket | None = None
         self.dead: str | None = None
@@ -123,12 +143,27 @@ class ChildProcess:
         finally:
             child_end.close()
         self.sock = parent_end
+        if self.reply_timeout != float("inf"):
+            self._watchdog_stop = threading.Event()
+            threading.Thread(target=self._watchdog, args=(self.proc, self._watchdog_stop),
+                             name=f"uvcosim-watchdog-{self.group}", daemon=True).start()
         self.send_bytes(pickle.dumps({"cpu": self.cpu, "rt_priority": self.rt_priority}), "starting")
         reply = pickle.loads(self.recv_bytes("starting"))
         if not reply.get("ok"):
             self.stop()
             raise SlaveError(f"{self.who()} could not start: {reply.get('error')}")
         self.info = reply.get("info", {})
+
+    def _watchdog(self, proc: subprocess.Popen, stop: threading.Event) -> None:
+        """Kill ``proc`` when one answer has been awaited longer than ``reply_timeout``; the blocked
+        receive then sees end-of-file and :meth:`died` reports the time-out."""
+        limit_ns = int(self.reply_timeout * 1e9)
+        while not stop.wait(min(1.0, max(0.01, self.reply_timeout / 10))):
+            since = self.waiting_since
+            if since and time.monotonic_ns() - since > limit_ns and proc.poll() is None:
+                self.timed_out = True
+                proc.kill()
+                return
 
     # -- packets ---------------------------------------------------------------------------
     def died(self, what: str, error: OSError | None = None) -> SlaveError:
@@ -146,8 +181,13 @@ class ChildProcess:
                 except subprocess.TimeoutExpired:
                     self.proc.kill()
                     code = self.proc.wait()
-            self.dead = (f"{self.who()} (pid {self.proc.pid if self.proc else '?'}) died during {what}: "
-                         f"{describe_exit(code)}" + (f" ({error})" if error is not None else ""))
+            pid = self.proc.pid if self.proc else "?"
+            if self.timed_out:
+                self.dead = (f"{self.who()} (pid {pid}) did not answer {what} within {self.reply_timeout:g} s "
+                             "(reply_timeout of the slave table): killed by the master")
+            else:
+                self.dead = (f"{self.who()} (pid {pid}) died during {what}: "
+                             f"{describe_exit(code)}" + (f" ({error})" if error is not None else ""))
             self.pending.clear()
         return SlaveError(self.dead)
 
@@ -161,10 +201,13 @@ class ChildProcess:
 
     def receive(self, into, what: str) -> int:
         """One reply into ``into`` (bytes view); the child's time [ns] (field 1). Raises for an error or a death."""
+        self.waiting_since = time.monotonic_ns()
         try:
             n = self.sock.recv_into(into)
         except OSError as e:
             raise self.died(what, e) from None
+        finally:
+            self.waiting_since = 0
         if n == 0:
             raise self.died(what, None)
         status, child_ns = np.frombuffer(into, dtype=np.float64, count=2)
@@ -198,6 +241,7 @@ class ChildProcess:
             raise self.died(what, e) from None
 
     def recv_bytes(self, what: str) -> bytes:
+        self.waiting_since = time.monotonic_ns()
         try:
             header = self.sock.recv(8)
             if len(header) < 8:
@@ -206,6 +250,8 @@ class ChildProcess:
             data = self.sock.recv(max(size, 1)) if size else b""
         except OSError as e:
             raise self.died(what, e) from None
+        finally:
+            self.waiting_since = 0
         if len(data) != size:
             raise self.died(what, None)
         return data
@@ -213,6 +259,8 @@ class ChildProcess:
     def stop(self) -> None:
         """Close the channel and reap the child (killed after TERMINATE_TIMEOUT_S)."""
         proc, self.proc = self.proc, None
+        if self._watchdog_stop is not None:
+            self._watchdog_stop.set()
         if self.sock is not None:
             self.sock.close()
             self.sock = None
@@ -234,18 +282,20 @@ class ProcessSlave(Slave):
     never set up). ``kind`` ``"fmu"`` (``target`` the FMU's path) or ``"python"`` (``target``
     ``"package.module:Class"``, importable with ``search_path`` on ``sys.path``). ``child``: the
     :class:`ChildProcess` it runs in (shared by a named group), else a child of its own with
-    ``cpu`` (CPU to pin to) and ``rt_priority`` (SCHED_FIFO priority, 0: none).
+    ``cpu`` (CPU to pin to), ``rt_priority`` (SCHED_FIFO priority, 0: none) and ``reply_timeout``
+    (the longest wait for one answer of the child [s]).
     """
 
     def __init__(self, local: Slave, kind: str, target: str, search_path: list[str] | None = None,
-                 cpu: int | None = None, rt_priority: int = 0, child: ChildProcess | None = None):
+                 cpu: int | None = None, rt_priority: int = 0, child: ChildProcess | None = None,
+                 reply_timeout: float = REPLY_TIMEOUT_S):
         if kind not in ("fmu", "python"):
             raise ValueError(f"process slave kind {kind!r}: expected 'fmu' or 'python'")
         self._local = local
         self.name = local.name
         self.kind, self.target = kind, str(target)
         self.search_path = list(search_path or [])
-        self.child = child if child is not None else ChildProcess("separate", cpu, rt_priority)
+        self.child = child if child is not None else ChildProcess("separate", cpu, rt_priority, reply_timeout)
         self.cpu, self.rt_priority = self.child.cpu, self.child.rt_priority
         self.child.members.append(self)
         self._parameters: list[tuple[str, Any, str]] = []

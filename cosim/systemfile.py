@@ -59,7 +59,7 @@ MAX_SYSTEM_FILE_BYTES = 16 << 20
 TOP_LEVEL = ("simulation", "slaves", "connections", "record", "description", "title")
 SIMULATION_KEYS = ("step", "start", "stop", "exchange")
 CONNECTION_KEYS = ("from", "to", "delay")
-SLAVE_KEYS = ("fmu", "python", "parameters", "description", "process", "cpu", "rt_priority")
+SLAVE_KEYS = ("fmu", "python", "parameters", "description", "process", "cpu", "rt_priority", "reply_timeout")
 RECORD_KEYS = ("file", "variables", "decimation", "format")
 
 
@@ -1110,10 +1110,12 @@ def _misplaced_connections(data: dict, errors: _Errors) -> None:
 
 
 def _in_own_process(name: str, spec: dict, slave: Slave | None, base_dir: Path, errors: _Errors) -> Slave | None:
-    """``process = "separate"`` (with optional ``cpu = N``, ``rt_priority = P``): the slave runs in a
-    child process of its own (:class:`cosim.process_slave.ProcessSlave`); ``process = "NAME"``: in
-    the child named NAME, shared with the other slaves that name it (their cpu and rt_priority
-    must agree); ``"same"`` (default): in the master's process."""
+    """``process = "separate"`` (with optional ``cpu = N``, ``rt_priority = P``, ``reply_timeout = S``):
+    the slave runs in a child process of its own (:class:`cosim.process_slave.ProcessSlave`);
+    ``process = "NAME"``: in the child named NAME, shared with the other slaves that name it
+    (their cpu, rt_priority and reply_timeout must agree); ``"same"`` (default): in the master's
+    process. ``reply_timeout``: seconds the master waits for one answer of the child before it
+    kills it and fails the run (default ``cosim.process_slave.REPLY_TIMEOUT_S``, ``inf``: never)."""
     import os
     process = spec.get("process", "same")
     where = ("slaves", name)
@@ -1131,25 +1133,40 @@ def _in_own_process(name: str, spec: dict, slave: Slave | None, base_dir: Path, 
             errors.add(where + (key,), f"slave '{name}': {key} = {value!r}: expected an integer in "
                                        f"{low}..{high if high is not None else 'N'}")
             return None
+    timeout = spec.get("reply_timeout")
+    if timeout is not None:
+        if process == "same":
+            errors.add(where + ("reply_timeout",), f"slave '{name}': reply_timeout needs process = \"separate\" (or a process name)")
+            return None
+        if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout > 0:
+            errors.add(where + ("reply_timeout",), f"slave '{name}': reply_timeout = {timeout!r}: expected a positive "
+                                                   "number of seconds (or inf: wait for ever)")
+            return None
     if cpu is not None and hasattr(os, "sched_getaffinity") and cpu not in os.sched_getaffinity(0):
         errors.add(where + ("cpu",), f"slave '{name}': cpu = {cpu}: this process may run only on CPUs "
                                      f"{sorted(os.sched_getaffinity(0))}")
         return None
     if slave is None or process == "same":
         return slave
-    from cosim.process_slave import ChildProcess, ProcessSlave
+    from cosim.process_slave import REPLY_TIMEOUT_S, ChildProcess, ProcessSlave
     child = None
     if process != "separate":  # a shared, named child: one per name in this system file
         groups = errors.__dict__.setdefault("process_groups", {})
         child = groups.get(process)
         if child is None:
-            child = groups[process] = ChildProcess(process, cpu, priority or 0)
-        elif (cpu is not None and cpu != child.cpu) or (priority is not None and priority != child.rt_priority):
+            child = groups[process] = ChildProcess(process, cpu, priority or 0,
+                                                   REPLY_TIMEOUT_S if timeout is None else float(timeout))
+        elif ((cpu is not None and cpu != child.cpu) or (priority is not None and priority != child.rt_priority)
+              or (timeout is not None and float(timeout) != child.reply_timeout)):
             first = child.members[0].name
-            errors.add(where + ("cpu" if cpu is not None and cpu != child.cpu else "rt_priority",),
+            key = ("cpu" if cpu is not None and cpu != child.cpu else
+                   "rt_priority" if priority is not None and priority != child.rt_priority else "reply_timeout")
+            errors.add(where + (key,),
                        f"slave '{name}': process '{process}' has cpu = {child.cpu}, rt_priority = "
-                       f"{child.rt_priority} (from slave '{first}'); give the same or leave them out")
+                       f"{child.rt_priority}, reply_timeout = {child.reply_timeout:g} s (from slave '{first}'); "
+                       "give the same or leave them out")
             return None
     kind = "fmu" if "fmu" in spec else "python"
     target = str(slave.path) if kind == "fmu" else spec["python"]
-    return ProcessSlave(slave, kind, target, [str(base_dir)], cpu=cpu, rt_priority=priority or 0, child=child)
+    return ProcessSlave(slave, kind, target, [str(base_dir)], cpu=cpu, rt_priority=priority or 0, child=child,
+                        reply_timeout=REPLY_TIMEOUT_S if timeout is None else float(timeout))

@@ -57,11 +57,16 @@ class DiesAt(PythonSlave):
                 os.kill(os.getpid(), signal.SIGKILL)
             if self.p["how"] == "raise":
                 raise ValueError(f"deliberate failure at t = {t}")
+            if self.p["how"] == "hang":
+                signal.pause()  # for ever: only the master's watchdog ends this
         self.out["y"][:] = t
 
     def advance(self, t, h):
         if self.p["how"] == "raise_in_step" and t >= self.p["die_at"] - 1e-12:
             raise ValueError(f"deliberate step failure at t = {t}")
+        if self.p["how"] == "hang_in_step" and t >= self.p["die_at"] - 1e-12:
+            while True:  # busy, not asleep: a slave in an endless loop
+                pass
 '''
 
 
@@ -156,8 +161,8 @@ def test_the_crashing_fmu_does_crash_in_process(tmp_path, crash_fmu):
     assert proc.returncode == -signal.SIGSEGV
 
 
-@pytest.mark.parametrize("how, signal_name", [("abort", "SIGABRT"), ("kill", "SIGKILL")])
-def test_a_python_slave_that_dies_ends_the_run_cleanly(tmp_path, capsys, how, signal_name):
+def dying_system(tmp_path: Path, how: str, extra: str = "") -> Path:
+    """A separate ``DiesAt`` slave (``how`` at t = 0.03 s) feeding an in-process accumulator, recorded."""
     (tmp_path / "dying_slaves.py").write_text(DYING_SLAVES)
     system = tmp_path / "dying.toml"
     system.write_text(f'''connections = ["dies.y -> acc.u"]
@@ -167,12 +172,19 @@ stop = 1.0
 [slaves.dies]
 python = "dying_slaves:DiesAt"
 process = "separate"
+{extra}
 parameters = {{ die_at = 0.03, how = "{how}" }}
 [slaves.acc]
 python = "cosim.toy_slaves:Accumulator"
 [[record]]
 file = "out.csv"
 ''')
+    return system
+
+
+@pytest.mark.parametrize("how, signal_name", [("abort", "SIGABRT"), ("kill", "SIGKILL")])
+def test_a_python_slave_that_dies_ends_the_run_cleanly(tmp_path, capsys, how, signal_name):
+    system = dying_system(tmp_path, how)
     out = tmp_path / "out"
     code = run_main([str(system), "-o", str(out), "--no-progress"])
     err = capsys.readouterr().err
@@ -181,6 +193,29 @@ file = "out.csv"
     assert f"died during update_outputs: signal {signal_name}" in err
     table = np.loadtxt(out / "out.csv", delimiter=",", skiprows=1, ndmin=2)
     assert table[:, 0].tolist() == pytest.approx([0.0, 0.01, 0.02])  # t = 0.03 was never evaluated
+    assert read_meta(out / "out.csv")["completed"] is False
+
+
+@pytest.mark.parametrize("how, during", [("hang", "update_outputs"), ("hang_in_step", "do_step from t = 0.03 s")])
+def test_a_child_that_hangs_is_killed_after_its_reply_timeout(tmp_path, capsys, how, during):
+    system = dying_system(tmp_path, how, extra="reply_timeout = 0.5")
+    out = tmp_path / "out"
+
+    def no_watchdog(signum, frame):  # the test fails instead of hanging the suite
+        raise AssertionError("the master still waits for the hung child after 60 s")
+    previous = signal.signal(signal.SIGALRM, no_watchdog)
+    signal.alarm(60)
+    try:
+        code = run_main([str(system), "-o", str(out), "--no-progress"])
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "error: slave 'dies' at t = " in err
+    assert f"did not answer {during} within 0.5 s (reply_timeout of the slave table): killed by the master" in err
+    table = np.loadtxt(out / "out.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert table[:, 0].tolist()[:3] == pytest.approx([0.0, 0.01, 0.02])  # the rows before the hang are kept
     assert read_meta(out / "out.csv")["completed"] is False
 
 
@@ -209,6 +244,10 @@ parameters = { die_at = 0.02, how = "raise" }
     ('process = "separate"\ncpu = 4096\n', "cpu = 4096: this process may run only on CPUs"),
     ('process = "separate"\nrt_priority = 100\n', "rt_priority = 100: expected an integer in 0..99"),
     ('process = "separate"\ncpu = "one"\n', "cpu = 'one': expected an integer"),
+    ("reply_timeout = 5\n", 'reply_timeout needs process = "separate"'),
+    ('process = "separate"\nreply_timeout = 0\n', "reply_timeout = 0: expected a positive number of seconds"),
+    ('process = "separate"\nreply_timeout = nan\n', "reply_timeout = nan: expected a positive number of seconds"),
+    ('process = "separate"\nreply_timeout = "1 s"\n', "reply_timeout = '1 s': expected a positive number of seconds"),
 ])
 def test_bad_process_keys_name_the_value_and_nothing_runs(tmp_path, capsys, lines, message):
     system = tmp_path / "bad.toml"
@@ -380,5 +419,14 @@ def test_members_of_a_shared_process_must_agree_on_cpu_and_priority(tmp_path, ca
     text = system.read_text().replace('process = "grp"\nparameters', 'process = "grp"\nrt_priority = 20\nparameters')
     system.write_text(text)
     assert run_main([str(system), "-o", str(tmp_path / "out"), "--no-progress"]) == 64
-    assert ("slave 'dies': process 'grp' has cpu = None, rt_priority = 10 (from slave 'acc'); give the same "
-            "or leave them out") in capsys.readouterr().err
+    assert ("slave 'dies': process 'grp' has cpu = None, rt_priority = 10, reply_timeout = 60 s (from slave 'acc'); "
+            "give the same or leave them out") in capsys.readouterr().err
+
+
+def test_members_of_a_shared_process_must_agree_on_the_reply_timeout(tmp_path, capsys):
+    system = group_system(tmp_path, "never")
+    text = system.read_text().replace('process = "grp"\nparameters', 'process = "grp"\nreply_timeout = 2.5\nparameters')
+    system.write_text(text)
+    assert run_main([str(system), "-o", str(tmp_path / "out"), "--no-progress"]) == 64
+    err = capsys.readouterr().err
+    assert "reply_timeout = 60 s (from slave 'acc'); give the same or leave them out" in err
