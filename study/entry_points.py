@@ -66,3 +66,8 @@ def table2_campaign() -> Path:
 def mismatch_campaign() -> Path:
     """``builtin:mismatch``: the proposed controller with the plant's mass, added mass and damping off by +-20 %."""
     return CAMPAIGNS_DIR / "mismatch.toml"
+
+
+def latency_campaign() -> Path:
+    """``builtin:latency``: the three controllers with the position fix 0 to 1 s late (20 Hz, no noise)."""
+    return CAMPAIGNS_DIR / "latency.toml"
