@@ -28,7 +28,7 @@ def test_the_packages_register_the_builtin_fmus_systems_and_commands():
     assert registry.names(registry.SYSTEMS) == ["backstepping", "backstepping-fmu", "conventional", "conventional-fmu",
                                                 "proposed", "proposed-digital-fmu", "proposed-fmu"]
     assert registry.names(registry.COMMANDS) == ["build-fmu", "campaign", "reproduce"]
-    assert registry.names(registry.CAMPAIGNS) == ["mismatch", "table2"]
+    assert registry.names(registry.CAMPAIGNS) == ["latency", "mismatch", "table2"]
     assert registry.campaign_path("builtin:table2").name == "table2.toml"
 
 
