@@ -169,10 +169,11 @@ def write_ssp(loaded, target: Path) -> Path:
                      f'endElement={quoteattr(b)} endConnector={quoteattr(bc)}/>')
     lines += ["    </ssd:Connections>", "  </ssd:System>",
               f'  <ssd:DefaultExperiment startTime="{s.start!r}" stopTime="{s.stop!r}">',
-              "    <ssc:Annotations>", f'      <ssc:Annotation type="{ANNOTATION}">',
+              # ssd:Annotations (a local element of the ssd schema, qualified) holding ssc:Annotation
+              "    <ssd:Annotations>", f'      <ssc:Annotation type="{ANNOTATION}">',
               f'        <uvcosim:System xmlns:uvcosim="{UVCOSIM_NS}" step="{s.step!r}" '
               f'records={quoteattr(json.dumps(_records_annotation(loaded)))}/>',
-              "      </ssc:Annotation>", "    </ssc:Annotations>", "  </ssd:DefaultExperiment>",
+              "      </ssc:Annotation>", "    </ssd:Annotations>", "  </ssd:DefaultExperiment>",
               "</ssd:SystemStructureDescription>", ""]
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
