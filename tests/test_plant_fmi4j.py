@@ -9,27 +9,13 @@ Maven is missing or FMI4j is not in the local Maven repository; fetch it once wi
 """
 from __future__ import annotations
 
-import shutil
 import subprocess
-from pathlib import Path
 
 import pytest
+from fmi4j_support import FMI4J_DIR as HERE
+from fmi4j_support import fmi4j_classpath
 
 from fmu_plant import build
-
-HERE = Path(__file__).resolve().parent / "interop" / "fmi4j"
-
-
-def fmi4j_classpath(tmp_path: Path) -> str:
-    if shutil.which("java") is None or shutil.which("mvn") is None:
-        pytest.skip("java or Maven (mvn) is not installed")
-    out = tmp_path / "classpath.txt"
-    proc = subprocess.run(["mvn", "-o", "-q", "-B", "-f", str(HERE / "pom.xml"), "dependency:build-classpath",
-                           f"-Dmdep.outputFile={out}"], capture_output=True, text=True, timeout=300, check=False)
-    if proc.returncode != 0 or not out.is_file():
-        pytest.skip("FMI4j is not in the local Maven repository (offline); fetch it once with "
-                    f"mvn -f {HERE / 'pom.xml'} dependency:resolve")
-    return out.read_text().strip()
 
 
 @pytest.mark.slow  # Maven and a JVM start: about 40 s on 2 busy cores
