@@ -1,6 +1,7 @@
 """Our master's jacobi order against libcosim on the shipped all-FMU loops (issue 15 point 5).
 
-For ``builtin:proposed-fmu``, ``builtin:backstepping-fmu`` and ``builtin:conventional-fmu``: the
+For ``builtin:proposed-fmu``, ``builtin:backstepping-fmu`` and ``builtin:conventional-fmu`` (and
+``builtin:proposed-digital-fmu``, the controller side as one FMU): the
 system is exported with ``uvcosim export SYSTEM --format osp`` and run in libcosim (libcosimpy, IN
 A SUBPROCESS: libcosimpy takes its host down on an FMU it cannot load), stepping one
 communication step at a time and reading every recorded output with a last-value observer after
@@ -14,8 +15,9 @@ signal's scale over the run; a column that is 0 throughout must be 0 in both). R
 compared: libcosim's observer has no sample before its first step.
 
 Measured: every column agrees bit for bit over the 20 s (difference 0 at all 20000 points, all
-three systems), so the 1e-9 holds with nothing to spare. About 8 s per system (wall, two busy
-cores): the 20 s run is the default. A Gauss-Seidel run of our master differs from libcosim's
+four systems), so the 1e-9 holds with the largest possible margin
+(the difference is exactly 0). 8-18 s wall per system on two busy
+cores (a few s of CPU): the 20 s run is the default. A Gauss-Seidel run of our master differs from libcosim's
 (checked below): the comparison can tell the orders apart.
 """
 from __future__ import annotations
@@ -30,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-SYSTEMS = ["proposed-fmu", "backstepping-fmu", "conventional-fmu"]
+SYSTEMS = ["proposed-fmu", "backstepping-fmu", "conventional-fmu", "proposed-digital-fmu"]
 RTOL = 1e-9
 
 # Runs an OSP system structure in libcosim one step at a time and saves, after each step, the last
@@ -134,7 +136,7 @@ def check(system: str, stop: float, tmp_path: Path):
     assert not bad, (f"{system}, {stop:g} s: {len(bad)} of {len(errors)} columns differ by more than {RTOL:g} of their "
                      f"scale; worst {worst}: {errors[worst]:.3g}; all bad: " +
                      ", ".join(f"{k} {v:.3g}" for k, v in sorted(bad.items(), key=lambda kv: -kv[1])[:12]))
-    assert len(errors) > 20
+    assert len(errors) > 20 and {"plant.eta[1]", "plant.eta[6]", "controller.u[1]"} <= set(errors), sorted(errors)
 
 
 STOP = 20.0  # s, the issue's span
