@@ -355,6 +355,10 @@ const fmu_model_t FMU_MODEL = {
     ctl_get_bool,
     ctl_set_bool,
     ctl_validate,
+    0, /* no String variables yet */
+    NULL,
+    NULL,
+    NULL,
 };
 
 #endif

@@ -175,25 +175,13 @@ fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
 fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
     INST(comp);
-    (void)value;
-    if (nvr == 0) return fmi2OK;
-    fmu_log(&c->base, FMU_LOG_ERROR, "logStatusError",
-            "fmi2GetString: value reference %u: this FMU has no String "
-            "variables",
-            vr ? vr[0] : 0u);
-    return fmi2Error;
+    RETURN(fmu_get_string(&c->base, "fmi2GetString", vr, nvr, value));
 }
 
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
     INST(comp);
-    (void)value;
-    if (nvr == 0) return fmi2OK;
-    fmu_log(&c->base, FMU_LOG_ERROR, "logStatusError",
-            "fmi2SetString: value reference %u: this FMU has no String "
-            "variables",
-            vr ? vr[0] : 0u);
-    return fmi2Error;
+    RETURN(fmu_set_string(&c->base, "fmi2SetString", vr, nvr, value));
 }
 
 /* ---------------------------------------------------------------------------------------- */

@@ -271,6 +271,22 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
     return fmi3OK;
 }
 
+fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3String values[],
+                         size_t nValues)
+{
+    INST(instance);
+    if (!scalars(c, "fmi3GetString", nvr, nValues)) return fmi3Error;
+    RETURN(fmu_get_string(&c->base, "fmi3GetString", vr, nvr, values));
+}
+
+fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3String values[],
+                         size_t nValues)
+{
+    INST(instance);
+    if (!scalars(c, "fmi3SetString", nvr, nValues)) return fmi3Error;
+    RETURN(fmu_set_string(&c->base, "fmi3SetString", vr, nvr, values));
+}
+
 /* Types this FMU has no variables of: any value reference is an error. */
 #define NO_VARIABLES_OF_TYPE(GetName, SetName, Type)                                                          \
     fmi3Status GetName(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, Type values[],       \
@@ -300,7 +316,6 @@ NO_VARIABLES_OF_TYPE(fmi3GetUInt16, fmi3SetUInt16, fmi3UInt16)
 NO_VARIABLES_OF_TYPE(fmi3GetUInt32, fmi3SetUInt32, fmi3UInt32)
 NO_VARIABLES_OF_TYPE(fmi3GetInt64, fmi3SetInt64, fmi3Int64)
 NO_VARIABLES_OF_TYPE(fmi3GetUInt64, fmi3SetUInt64, fmi3UInt64)
-NO_VARIABLES_OF_TYPE(fmi3GetString, fmi3SetString, fmi3String)
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[],
                          fmi3Binary values[], size_t nValues)

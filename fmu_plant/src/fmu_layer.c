@@ -13,9 +13,13 @@
  *           32  char[32]  model identifier, NUL-padded
  *           64  char[64]  instantiation token, NUL-padded
  *          128  uint64    FNV-1a (64 bit) of bytes [0, 128) followed by the payload
- *          136  payload:  int32 fsm, int32 outputs_valid, double start_time, model data
+ *          136  payload:  int32 fsm, int32 outputs_valid, double start_time, model data, then
+ *                         for each String variable (FMU_MODEL.n_strings, none for the plant)
+ *                         uint64 length L <= FMU_MAX_STRING_BYTES, L bytes without NUL, one NUL
  * The checksum catches accidents, not intent: every field is also validated on the way in
- * (FMU_MODEL.validate), so a crafted state with a correct checksum is refused too.
+ * (FMU_MODEL.validate; each String through FMU_MODEL.set_string, which must accept it and agree
+ * with the model data), so a crafted state with a correct checksum is refused too. An FMU state
+ * in memory (a snapshot) has the same layout after its fmu_frame_t.
  */
 #include "fmu_layer.h"
 
@@ -30,7 +34,7 @@
 
 #include "glibc_compat.h"
 
-#define FORMAT_VERSION 2u
+#define FORMAT_VERSION 3u /* 3: the String section */
 #define HEADER_SIZE    136u
 #define FRAME_SIZE     16u
 
@@ -104,8 +108,21 @@ int fmu_unsupported(fmu_instance_t *inst, const char *fn, const char *why)
 }
 
 /* ---------------------------------------------------------------------------------------- */
-static void reset_model(fmu_instance_t *inst)
+/* A copy of the len bytes at s plus a NUL in the instance's memory, or NULL. */
+static char *copy_text(fmu_instance_t *inst, const char *s, size_t len)
 {
+    char *out = (char *)inst->alloc(inst->env, len + 1);
+    if (!out) return NULL;
+    memcpy(out, s, len);
+    out[len] = '\0';
+    return out;
+}
+
+/* Defaults, start values of the Strings, the machine at instantiated. 0, or -1 (out of memory,
+ * or a start value the model refuses: a build error) with inst->err. */
+static int reset_model(fmu_instance_t *inst)
+{
+    size_t i;
     FMU_MODEL.set_defaults(inst->data);
     inst->f.fsm = FMU_S_INSTANTIATED;
     inst->f.outputs_valid = 0;
@@ -113,6 +130,20 @@ static void reset_model(fmu_instance_t *inst)
     inst->stop_defined = 0;
     inst->stop_time = 0.0;
     inst->err[0] = '\0';
+    for (i = 0; i < FMU_MODEL.n_strings; i++) {
+        const char *start = FMU_MODEL.string_start(i);
+        if (!inst->strings[i] || strcmp(inst->strings[i], start) != 0) {
+            char *text = copy_text(inst, start, strlen(start));
+            if (!text) {
+                snprintf(inst->err, sizeof(inst->err), "out of memory for the start value of String %zu", i);
+                return -1;
+            }
+            if (inst->strings[i]) inst->release(inst->env, inst->strings[i]);
+            inst->strings[i] = text;
+        }
+        if (FMU_MODEL.set_string(inst->data, i, start, inst->err, sizeof(inst->err))) return -1;
+    }
+    return 0;
 }
 
 int fmu_layer_init(fmu_instance_t *inst, int fmi_version, const char *name, int logging_on)
@@ -122,7 +153,19 @@ int fmu_layer_init(fmu_instance_t *inst, int fmi_version, const char *name, int 
     snprintf(inst->name, sizeof(inst->name), "%s", name ? name : "");
     inst->data = inst->alloc(inst->env, FMU_MODEL.data_size);
     if (!inst->data) return -1;
-    reset_model(inst);
+    if (FMU_MODEL.n_strings) {
+        inst->strings = (char **)inst->alloc(inst->env, FMU_MODEL.n_strings * sizeof(char *));
+        if (!inst->strings) {
+            fmu_layer_free(inst);
+            return -1;
+        }
+        memset(inst->strings, 0, FMU_MODEL.n_strings * sizeof(char *));
+    }
+    if (reset_model(inst)) {
+        fmu_log(inst, FMU_LOG_ERROR, "logStatusError", "instantiation: %s", inst->err);
+        fmu_layer_free(inst);
+        return -1;
+    }
     return 0;
 }
 
@@ -133,6 +176,12 @@ void fmu_layer_free(fmu_instance_t *inst)
     if (inst->states) inst->release(inst->env, inst->states);
     inst->states = NULL;
     inst->n_states = inst->cap_states = 0;
+    if (inst->strings) {
+        for (i = 0; i < FMU_MODEL.n_strings; i++)
+            if (inst->strings[i]) inst->release(inst->env, inst->strings[i]);
+        inst->release(inst->env, inst->strings);
+    }
+    inst->strings = NULL;
     if (inst->data) inst->release(inst->env, inst->data);
     inst->data = NULL;
 }
@@ -219,7 +268,10 @@ int fmu_terminate(fmu_instance_t *inst, const char *fn)
 int fmu_reset(fmu_instance_t *inst, const char *fn)
 {
     if (!legal(inst, fn, FMU_CALL_RESET)) return FMU_ERROR;
-    reset_model(inst); /* handed-out FMU states stay valid */
+    if (reset_model(inst)) { /* handed-out FMU states stay valid */
+        inst->f.fsm = FMU_S_FATAL;
+        return fail(inst, fn);
+    }
     return FMU_OK;
 }
 
@@ -362,6 +414,84 @@ int fmu_set_bool(fmu_instance_t *inst, const char *fn, const unsigned vr[], size
     return FMU_OK;
 }
 
+/* The index of String value reference vr, or -1 with inst->err. */
+static long string_index(fmu_instance_t *inst, unsigned vr)
+{
+    const int k = FMU_MODEL.n_strings && FMU_MODEL.string_index ? FMU_MODEL.string_index(vr) : -1;
+    if (k < 0 || (size_t)k >= FMU_MODEL.n_strings) {
+        snprintf(inst->err, sizeof(inst->err), "value reference %u is not a String variable of this FMU", vr);
+        return -1;
+    }
+    return k;
+}
+
+int fmu_get_string(fmu_instance_t *inst, const char *fn, const unsigned vr[], size_t n, const char *v[])
+{
+    size_t i;
+    if (!legal(inst, fn, FMU_CALL_GET) || !check_arrays(inst, fn, n, vr, v)) return FMU_ERROR;
+    for (i = 0; i < n; i++) {
+        const long k = string_index(inst, vr[i]);
+        if (k < 0) return fail(inst, fn);
+        v[i] = inst->strings[k];
+    }
+    return FMU_OK;
+}
+
+/* Length of s if it is at most FMU_MAX_STRING_BYTES bytes, else FMU_MAX_STRING_BYTES + 1 (never
+ * reads past the limit, so an unterminated buffer of the host is not run through to its end). */
+static size_t bounded_length(const char *s)
+{
+    size_t len = 0;
+    while (len <= FMU_MAX_STRING_BYTES && s[len]) len++;
+    return len;
+}
+
+int fmu_set_string(fmu_instance_t *inst, const char *fn, const unsigned vr[], size_t n, const char *const v[])
+{
+    size_t i;
+    char buf[96];
+    if (!legal(inst, fn, FMU_CALL_SET) || !check_arrays(inst, fn, n, vr, v)) return FMU_ERROR;
+    for (i = 0; i < n; i++) {
+        const long k = string_index(inst, vr[i]);
+        const char *name;
+        size_t len;
+        char *text;
+        if (k < 0) return fail(inst, fn);
+        name = FMU_MODEL.var_name(FMU_TYPE_STRING, vr[i], buf, sizeof(buf));
+        if (inst->f.fsm == FMU_S_STEP) {
+            snprintf(inst->err, sizeof(inst->err),
+                     "parameter %s (value reference %u) is fixed: set it before fmi%dExitInitializationMode", name,
+                     vr[i], inst->fmi_version);
+            return fail(inst, fn);
+        }
+        if (!v[i]) {
+            snprintf(inst->err, sizeof(inst->err), "parameter %s (value reference %u): the value is a NULL pointer",
+                     name, vr[i]);
+            return fail(inst, fn);
+        }
+        len = bounded_length(v[i]);
+        if (len > FMU_MAX_STRING_BYTES) {
+            snprintf(inst->err, sizeof(inst->err),
+                     "parameter %s = \"%.40s...\" is longer than the limit of %zu bytes for a String value", name, v[i],
+                     FMU_MAX_STRING_BYTES);
+            return fail(inst, fn);
+        }
+        text = copy_text(inst, v[i], len); /* the host's buffer may go away after the call */
+        if (!text) {
+            snprintf(inst->err, sizeof(inst->err), "out of memory for parameter %s (%zu bytes)", name, len + 1);
+            return fail(inst, fn);
+        }
+        if (FMU_MODEL.set_string(inst->data, (size_t)k, text, inst->err, sizeof(inst->err))) {
+            inst->release(inst->env, text);
+            return fail(inst, fn);
+        }
+        inst->release(inst->env, inst->strings[k]);
+        inst->strings[k] = text;
+        inst->f.outputs_valid = 0;
+    }
+    return FMU_OK;
+}
+
 /* ---------------------------------------------------------------------------------------- */
 double fmu_time(const fmu_instance_t *inst)
 { return inst->f.start_time + 1e-9 * (double)FMU_MODEL.time_ns(inst->data); }
@@ -450,7 +580,13 @@ static uintptr_t new_handle(void)
     return (uintptr_t)(k * (uintptr_t)0x9E3779B97F4A7C15ULL);
 }
 
-static size_t snapshot_size(void) { return sizeof(fmu_frame_t) + FMU_MODEL.data_size; }
+/* Bytes of a snapshot of the instance as it is now. */
+static size_t snapshot_size(const fmu_instance_t *inst)
+{
+    size_t i, size = sizeof(fmu_frame_t) + FMU_MODEL.data_size;
+    for (i = 0; i < FMU_MODEL.n_strings; i++) size += 8 + strlen(inst->strings[i]) + 1;
+    return size;
+}
 
 static long find_state(const fmu_instance_t *inst, const void *state)
 {
@@ -462,22 +598,68 @@ static long find_state(const fmu_instance_t *inst, const void *state)
     return -1;
 }
 
-static void snapshot_take(const fmu_instance_t *inst, void *snap)
+/* A new snapshot of the instance (*size bytes), or NULL with inst->err. */
+static unsigned char *snapshot_take(fmu_instance_t *inst, size_t *size)
 {
+    size_t i, off;
+    unsigned char *snap;
+    *size = snapshot_size(inst);
+    snap = (unsigned char *)inst->alloc(inst->env, *size);
+    if (!snap) {
+        snprintf(inst->err, sizeof(inst->err), "out of memory for an FMU state (%zu bytes)", *size);
+        return NULL;
+    }
     memcpy(snap, &inst->f, sizeof(fmu_frame_t));
-    memcpy((unsigned char *)snap + sizeof(fmu_frame_t), inst->data, FMU_MODEL.data_size);
+    memcpy(snap + sizeof(fmu_frame_t), inst->data, FMU_MODEL.data_size);
+    off = sizeof(fmu_frame_t) + FMU_MODEL.data_size;
+    for (i = 0; i < FMU_MODEL.n_strings; i++) {
+        const uint64_t len = (uint64_t)strlen(inst->strings[i]);
+        memcpy(snap + off, &len, 8);
+        memcpy(snap + off + 8, inst->strings[i], (size_t)len + 1);
+        off += 8 + (size_t)len + 1;
+    }
+    return snap;
 }
 
-static void snapshot_restore(fmu_instance_t *inst, const void *snap)
+/* The instance as in the snapshot (one we wrote or parse_state checked), or -1 with inst->err
+ * (out of memory; the instance unchanged). */
+static int snapshot_restore(fmu_instance_t *inst, const unsigned char *snap)
 {
+    size_t i, off = sizeof(fmu_frame_t) + FMU_MODEL.data_size;
+    char **texts = NULL;
+    if (FMU_MODEL.n_strings) { /* copy every String first: all or nothing */
+        texts = (char **)inst->alloc(inst->env, FMU_MODEL.n_strings * sizeof(char *));
+        if (!texts) {
+            snprintf(inst->err, sizeof(inst->err), "out of memory restoring an FMU state");
+            return -1;
+        }
+        for (i = 0; i < FMU_MODEL.n_strings; i++) {
+            uint64_t len;
+            memcpy(&len, snap + off, 8);
+            texts[i] = copy_text(inst, (const char *)snap + off + 8, (size_t)len);
+            if (!texts[i]) {
+                while (i-- > 0) inst->release(inst->env, texts[i]);
+                inst->release(inst->env, texts);
+                snprintf(inst->err, sizeof(inst->err), "out of memory restoring an FMU state");
+                return -1;
+            }
+            off += 8 + (size_t)len + 1;
+        }
+    }
     memcpy(&inst->f, snap, sizeof(fmu_frame_t));
-    memcpy(inst->data, (const unsigned char *)snap + sizeof(fmu_frame_t), FMU_MODEL.data_size);
+    memcpy(inst->data, snap + sizeof(fmu_frame_t), FMU_MODEL.data_size);
+    for (i = 0; i < FMU_MODEL.n_strings; i++) {
+        inst->release(inst->env, inst->strings[i]);
+        inst->strings[i] = texts[i];
+    }
+    if (texts) inst->release(inst->env, texts);
+    return 0;
 }
 
-/* A new, registered snapshot (its handle in *state), or FMU_ERROR with inst->err. */
-static int new_state(fmu_instance_t *inst, void **state, void **snap_out)
+/* Register snap (size bytes) under a new handle in *state, or FMU_ERROR with inst->err (snap
+ * is then not taken: the caller frees it). */
+static int new_state(fmu_instance_t *inst, void **state, unsigned char *snap, size_t size)
 {
-    void *snap;
     if (inst->n_states == inst->cap_states) {
         const size_t cap = inst->cap_states ? 2 * inst->cap_states : 8;
         fmu_state_entry_t *grown = (fmu_state_entry_t *)inst->alloc(inst->env, cap * sizeof(*grown));
@@ -490,23 +672,27 @@ static int new_state(fmu_instance_t *inst, void **state, void **snap_out)
         inst->states = grown;
         inst->cap_states = cap;
     }
-    snap = inst->alloc(inst->env, snapshot_size());
-    if (!snap) {
-        snprintf(inst->err, sizeof(inst->err), "out of memory for an FMU state (%zu bytes)", snapshot_size());
-        return FMU_ERROR;
-    }
     inst->states[inst->n_states].handle = new_handle();
     inst->states[inst->n_states].snapshot = snap;
+    inst->states[inst->n_states].size = size;
     *state = (void *)inst->states[inst->n_states].handle;
     inst->n_states++;
-    *snap_out = snap;
     return FMU_OK;
+}
+
+/* Entry k holds snap (size bytes) from now on; its old snapshot is freed. */
+static void replace_snapshot(fmu_instance_t *inst, long k, unsigned char *snap, size_t size)
+{
+    inst->release(inst->env, inst->states[k].snapshot);
+    inst->states[k].snapshot = snap;
+    inst->states[k].size = size;
 }
 
 int fmu_get_state(fmu_instance_t *inst, const char *fn, void **state)
 {
     long k;
-    void *snap;
+    unsigned char *snap;
+    size_t size;
     int status = FMU_OK;
     if (!legal(inst, fn, FMU_CALL_GET_STATE)) return FMU_ERROR;
     if (!state) {
@@ -514,8 +700,10 @@ int fmu_get_state(fmu_instance_t *inst, const char *fn, void **state)
         return fail(inst, fn);
     }
     k = find_state(inst, *state);
-    if (k >= 0) { /* one of ours: overwrite it in place */
-        snapshot_take(inst, inst->states[k].snapshot);
+    if (k >= 0) { /* one of ours: overwrite it (its handle stays) */
+        snap = snapshot_take(inst, &size);
+        if (!snap) return fail(inst, fn);
+        replace_snapshot(inst, k, snap, size);
         return FMU_OK;
     }
     if (*state) { /* not ours (an importer's uninitialised variable, a freed handle): never used */
@@ -525,8 +713,12 @@ int fmu_get_state(fmu_instance_t *inst, const char *fn, void **state)
                 fn, *state);
         status = FMU_WARNING;
     }
-    if (new_state(inst, state, &snap) != FMU_OK) return fail(inst, fn);
-    snapshot_take(inst, snap);
+    snap = snapshot_take(inst, &size);
+    if (!snap) return fail(inst, fn);
+    if (new_state(inst, state, snap, size) != FMU_OK) {
+        inst->release(inst->env, snap);
+        return fail(inst, fn);
+    }
     return status;
 }
 
@@ -541,7 +733,7 @@ int fmu_set_state(fmu_instance_t *inst, const char *fn, const void *state)
                  state);
         return fail(inst, fn);
     }
-    snapshot_restore(inst, inst->states[k].snapshot);
+    if (snapshot_restore(inst, (const unsigned char *)inst->states[k].snapshot)) return fail(inst, fn);
     return FMU_OK;
 }
 
@@ -563,11 +755,13 @@ int fmu_free_state(fmu_instance_t *inst, const char *fn, void **state)
     return FMU_OK;
 }
 
-static size_t serialized_size(void) { return HEADER_SIZE + FRAME_SIZE + FMU_MODEL.data_size; }
+/* Bytes of the serialised form of a snapshot of snap_size bytes. */
+static size_t serialized_size(size_t snap_size) { return HEADER_SIZE + FRAME_SIZE + (snap_size - sizeof(fmu_frame_t)); }
 
 int fmu_serialized_size(fmu_instance_t *inst, const char *fn, const void *state, size_t *size)
 {
-    if (find_state(inst, state) < 0) {
+    const long k = find_state(inst, state);
+    if (k < 0) {
         snprintf(inst->err, sizeof(inst->err), "FMUstate %p was not handed out by this instance (or was freed)", state);
         return fail(inst, fn);
     }
@@ -575,7 +769,7 @@ int fmu_serialized_size(fmu_instance_t *inst, const char *fn, const void *state,
         snprintf(inst->err, sizeof(inst->err), "size is NULL");
         return fail(inst, fn);
     }
-    *size = serialized_size();
+    *size = serialized_size(inst->states[k].size);
     return FMU_OK;
 }
 
@@ -589,10 +783,10 @@ static uint64_t fnv1a(uint64_t h, const unsigned char *p, size_t n)
     return h;
 }
 
-static uint64_t checksum(const unsigned char *buf)
+static uint64_t checksum(const unsigned char *buf, size_t size)
 {
     const uint64_t h = fnv1a(0xcbf29ce484222325ULL, buf, 128);
-    return fnv1a(h, buf + HEADER_SIZE, FRAME_SIZE + FMU_MODEL.data_size);
+    return fnv1a(h, buf + HEADER_SIZE, size - HEADER_SIZE);
 }
 
 static void put_u32(unsigned char *p, uint32_t v) { memcpy(p, &v, 4); }
@@ -622,14 +816,16 @@ int fmu_serialize(fmu_instance_t *inst, const char *fn, const void *state, unsig
     const long k = find_state(inst, state);
     const unsigned char *snap;
     fmu_frame_t frame;
+    size_t need, rest;
     if (k < 0) {
         snprintf(inst->err, sizeof(inst->err), "FMUstate %p was not handed out by this instance; not serialised",
                  state);
         return fail(inst, fn);
     }
-    if (!buf || size < serialized_size()) {
-        snprintf(inst->err, sizeof(inst->err), "serialisation buffer size = %zu bytes is smaller than %zu", size,
-                 serialized_size());
+    need = serialized_size(inst->states[k].size);
+    rest = inst->states[k].size - sizeof(fmu_frame_t); /* model data and Strings */
+    if (!buf || size < need) {
+        snprintf(inst->err, sizeof(inst->err), "serialisation buffer size = %zu bytes is smaller than %zu", size, need);
         return fail(inst, fn);
     }
     snap = (const unsigned char *)inst->states[k].snapshot;
@@ -639,29 +835,98 @@ int fmu_serialize(fmu_instance_t *inst, const char *fn, const void *state, unsig
     put_u32(buf + 8, FORMAT_VERSION);
     put_u32(buf + 12, FMU_MODEL.layout_version);
     put_u32(buf + 16, (uint32_t)inst->fmi_version);
-    put_u64(buf + 24, FRAME_SIZE + FMU_MODEL.data_size);
+    put_u64(buf + 24, FRAME_SIZE + rest);
     put_text(buf + 32, 32, fmu_model_identifier(inst->fmi_version));
     put_text(buf + 64, 64, FMU_MODEL.instantiation_token);
     put_u32(buf + HEADER_SIZE, (uint32_t)frame.fsm);
     put_u32(buf + HEADER_SIZE + 4, (uint32_t)frame.outputs_valid);
     memcpy(buf + HEADER_SIZE + 8, &frame.start_time, 8);
-    memcpy(buf + HEADER_SIZE + FRAME_SIZE, snap + sizeof(fmu_frame_t), FMU_MODEL.data_size);
-    put_u64(buf + 128, checksum(buf));
+    memcpy(buf + HEADER_SIZE + FRAME_SIZE, snap + sizeof(fmu_frame_t), rest);
+    put_u64(buf + 128, checksum(buf, need));
     return FMU_OK;
 }
 
-/* Check the header and every field; on success the frame and the model data are in out. */
-static int parse_state(fmu_instance_t *inst, const unsigned char *buf, size_t size, unsigned char *out)
+/* The String section of a serialised state from offset off: each length, its bytes without a NUL
+ * and the NUL, the last one ending the buffer. 0, or -1 with inst->err. */
+static int parse_strings(fmu_instance_t *inst, const unsigned char *buf, size_t size, size_t off)
+{
+    size_t i;
+    for (i = 0; i < FMU_MODEL.n_strings; i++) {
+        uint64_t len;
+        if (size - off < 8) {
+            snprintf(inst->err, sizeof(inst->err), "serialised FMU state ends inside String %zu of %zu", i + 1,
+                     FMU_MODEL.n_strings);
+            return -1;
+        }
+        len = get_u64(buf + off);
+        if (len > FMU_MAX_STRING_BYTES || size - off - 8 < (size_t)len + 1) {
+            snprintf(inst->err, sizeof(inst->err),
+                     "serialised FMU state has String %zu of length %llu bytes: over the limit of %zu or past "
+                     "the end of the state",
+                     i + 1, (unsigned long long)len, FMU_MAX_STRING_BYTES);
+            return -1;
+        }
+        if (memchr(buf + off + 8, '\0', (size_t)len) != NULL || buf[off + 8 + (size_t)len] != '\0') {
+            snprintf(inst->err, sizeof(inst->err),
+                     "serialised FMU state has String %zu with a NUL inside or none at its end", i + 1);
+            return -1;
+        }
+        off += 8 + (size_t)len + 1;
+    }
+    if (off != size) {
+        snprintf(inst->err, sizeof(inst->err), "serialised FMU state has %zu bytes after its last String", size - off);
+        return -1;
+    }
+    return 0;
+}
+
+/* Each String of a snapshot accepted by the model and agreeing with the snapshot's model data. */
+static int check_strings(fmu_instance_t *inst, const unsigned char *snap)
+{
+    size_t i, off = sizeof(fmu_frame_t) + FMU_MODEL.data_size;
+    const unsigned char *data = snap + sizeof(fmu_frame_t);
+    unsigned char *scratch;
+    int status = 0;
+    if (!FMU_MODEL.n_strings) return 0;
+    scratch = (unsigned char *)inst->alloc(inst->env, FMU_MODEL.data_size);
+    if (!scratch) {
+        snprintf(inst->err, sizeof(inst->err), "out of memory checking an FMU state");
+        return -1;
+    }
+    memcpy(scratch, data, FMU_MODEL.data_size);
+    for (i = 0; i < FMU_MODEL.n_strings && !status; i++) {
+        uint64_t len;
+        const char *text = (const char *)snap + off + 8;
+        memcpy(&len, snap + off, 8);
+        if (FMU_MODEL.set_string(scratch, i, text, inst->err, sizeof(inst->err))) {
+            status = -1;
+        } else if (memcmp(scratch, data, FMU_MODEL.data_size) != 0) {
+            snprintf(inst->err, sizeof(inst->err),
+                     "String parameter %zu of %zu = \"%.60s\" disagrees with the model data", i + 1,
+                     FMU_MODEL.n_strings, text);
+            status = -1;
+        }
+        off += 8 + (size_t)len + 1;
+    }
+    inst->release(inst->env, scratch);
+    return status;
+}
+
+/* Check the header and every field; on success *out is a new snapshot (*out_size bytes). */
+static int parse_state(fmu_instance_t *inst, const unsigned char *buf, size_t size, unsigned char **out,
+                       size_t *out_size)
 {
     char text[65];
     fmu_frame_t frame;
     const char *ident = fmu_model_identifier(inst->fmi_version);
+    const size_t fixed = HEADER_SIZE + FRAME_SIZE + FMU_MODEL.data_size; /* without the Strings */
+    unsigned char *snap;
     int initialized;
-    if (!buf || size != serialized_size()) {
+    if (!buf || size < fixed || (FMU_MODEL.n_strings == 0 && size != fixed)) {
         snprintf(inst->err, sizeof(inst->err),
-                 "serialised FMU state size = %zu bytes, expected %zu (not a state of "
+                 "serialised FMU state size = %zu bytes, expected %s%zu (not a state of "
                  "this FMU build)",
-                 size, serialized_size());
+                 size, FMU_MODEL.n_strings ? "at least " : "", fixed);
         return -1;
     }
     if (memcmp(buf, MAGIC, 8) != 0 || get_u32(buf + 8) != FORMAT_VERSION) {
@@ -671,7 +936,7 @@ static int parse_state(fmu_instance_t *inst, const unsigned char *buf, size_t si
                  get_u32(buf + 8), FORMAT_VERSION);
         return -1;
     }
-    if (get_u64(buf + 128) != checksum(buf)) {
+    if (get_u64(buf + 128) != checksum(buf, size)) {
         snprintf(inst->err, sizeof(inst->err), "serialised FMU state is corrupt (checksum differs)");
         return -1;
     }
@@ -697,13 +962,13 @@ static int parse_state(fmu_instance_t *inst, const unsigned char *buf, size_t si
                  text, FMU_MODEL.instantiation_token);
         return -1;
     }
-    if (get_u32(buf + 12) != FMU_MODEL.layout_version || get_u64(buf + 24) != FRAME_SIZE + FMU_MODEL.data_size ||
+    if (get_u32(buf + 12) != FMU_MODEL.layout_version || get_u64(buf + 24) != (uint64_t)(size - HEADER_SIZE) ||
         get_u32(buf + 20) != 0) {
         snprintf(inst->err, sizeof(inst->err),
-                 "serialised FMU state has data layout %u of %llu bytes, this build %u "
-                 "of %zu bytes",
+                 "serialised FMU state has data layout %u and a payload size field of %llu bytes; this build "
+                 "has layout %u, and the state has %zu bytes after its header",
                  get_u32(buf + 12), (unsigned long long)get_u64(buf + 24), FMU_MODEL.layout_version,
-                 (size_t)(FRAME_SIZE + FMU_MODEL.data_size));
+                 (size_t)(size - HEADER_SIZE));
         return -1;
     }
     frame.fsm = (int32_t)get_u32(buf + HEADER_SIZE);
@@ -723,22 +988,32 @@ static int parse_state(fmu_instance_t *inst, const unsigned char *buf, size_t si
         snprintf(inst->err, sizeof(inst->err), "serialised FMU state has start time %g", frame.start_time);
         return -1;
     }
-    memcpy(out, &frame, sizeof(frame));
-    memcpy(out + sizeof(frame), buf + HEADER_SIZE + FRAME_SIZE, FMU_MODEL.data_size);
+    if (parse_strings(inst, buf, size, fixed)) return -1;
+    *out_size = sizeof(frame) + (size - HEADER_SIZE - FRAME_SIZE);
+    snap = (unsigned char *)inst->alloc(inst->env, *out_size);
+    if (!snap) {
+        snprintf(inst->err, sizeof(inst->err), "out of memory for an FMU state (%zu bytes)", *out_size);
+        return -1;
+    }
+    memcpy(snap, &frame, sizeof(frame));
+    memcpy(snap + sizeof(frame), buf + HEADER_SIZE + FRAME_SIZE, size - HEADER_SIZE - FRAME_SIZE);
     initialized = frame.outputs_valid;
-    if (FMU_MODEL.validate(out + sizeof(frame), initialized, inst->err, sizeof(inst->err))) {
+    if (check_strings(inst, snap) ||
+        FMU_MODEL.validate(snap + sizeof(frame), initialized, inst->err, sizeof(inst->err))) {
         char why[sizeof(inst->err)];
         memcpy(why, inst->err, sizeof(why));
         snprintf(inst->err, sizeof(inst->err), "serialised FMU state refused: %.600s", why);
+        inst->release(inst->env, snap);
         return -1;
     }
+    *out = snap;
     return 0;
 }
 
 int fmu_deserialize(fmu_instance_t *inst, const char *fn, const unsigned char *buf, size_t size, void **state)
 {
-    unsigned char *tmp;
-    void *snap = NULL;
+    unsigned char *snap;
+    size_t snap_size;
     long k = -1;
     if (!state) {
         snprintf(inst->err, sizeof(inst->err), "FMUstate argument is NULL");
@@ -752,22 +1027,12 @@ int fmu_deserialize(fmu_instance_t *inst, const char *fn, const unsigned char *b
             return fail(inst, fn);
         }
     }
-    tmp = (unsigned char *)inst->alloc(inst->env, snapshot_size());
-    if (!tmp) {
-        snprintf(inst->err, sizeof(inst->err), "out of memory for an FMU state (%zu bytes)", snapshot_size());
-        return fail(inst, fn);
-    }
-    if (parse_state(inst, buf, size, tmp)) {
-        inst->release(inst->env, tmp);
-        return fail(inst, fn);
-    }
+    if (parse_state(inst, buf, size, &snap, &snap_size)) return fail(inst, fn);
     if (k >= 0) {
-        snap = inst->states[k].snapshot;
-    } else if (new_state(inst, state, &snap) != FMU_OK) {
-        inst->release(inst->env, tmp);
+        replace_snapshot(inst, k, snap, snap_size);
+    } else if (new_state(inst, state, snap, snap_size) != FMU_OK) {
+        inst->release(inst->env, snap);
         return fail(inst, fn);
     }
-    memcpy(snap, tmp, snapshot_size());
-    inst->release(inst->env, tmp);
     return FMU_OK;
 }

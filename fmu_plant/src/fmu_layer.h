@@ -55,7 +55,8 @@ typedef struct {
 
 typedef struct {
     uintptr_t handle; /* what the importer holds; never an address */
-    void *snapshot;   /* fmu_frame_t followed by the model's data */
+    void *snapshot;   /* fmu_frame_t, the model's data, then each String (see fmu_layer.c) */
+    size_t size;      /* bytes of snapshot */
 } fmu_state_entry_t;
 
 struct fmu_instance;
@@ -66,6 +67,7 @@ typedef void (*fmu_free_fn)(void *env, void *ptr);
 typedef struct fmu_instance {
     fmu_frame_t f;
     void *data;      /* FMU_MODEL.data_size bytes */
+    char **strings;  /* FMU_MODEL.n_strings values owned by the instance (NULL if none) */
     int fmi_version; /* 2 or 3 */
     int logging_on;
     int stop_defined;
@@ -108,6 +110,11 @@ int fmu_set_int(fmu_instance_t *inst, const char *fn, const unsigned vr[], size_
 /* Booleans as 0/1 ints (FMI 3's bool arrays are converted by fmi3.c in chunks). */
 int fmu_get_bool(fmu_instance_t *inst, const char *fn, const unsigned vr[], size_t n, int v[]);
 int fmu_set_bool(fmu_instance_t *inst, const char *fn, const unsigned vr[], size_t n, const int v[]);
+
+/* String parameters: get hands out the instance's own copy (valid until the variable is set
+ * again, the instance is reset or restored, or freed); set copies the host's text. */
+int fmu_get_string(fmu_instance_t *inst, const char *fn, const unsigned vr[], size_t n, const char *v[]);
+int fmu_set_string(fmu_instance_t *inst, const char *fn, const unsigned vr[], size_t n, const char *const v[]);
 
 int fmu_do_step(fmu_instance_t *inst, const char *fn, double t, double h);
 double fmu_time(const fmu_instance_t *inst);

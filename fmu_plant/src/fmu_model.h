@@ -29,8 +29,12 @@ enum { FMU_VAR_UNKNOWN = -1, FMU_VAR_TIME = 0, FMU_VAR_INPUT = 1, FMU_VAR_OUTPUT
  * so that no grid arithmetic can overflow. */
 #define FMU_MAX_TIME_NS 1000000000000000000LL
 
-/* Variable types the layer knows (FMI 2 Real/Integer/Boolean = FMI 3 Float64/Int32/Boolean). */
-enum { FMU_TYPE_REAL = 0, FMU_TYPE_INT = 1, FMU_TYPE_BOOL = 2 };
+/* Variable types the layer knows (FMI 2 Real/Integer/Boolean/String = FMI 3 Float64/Int32/Boolean/String). */
+enum { FMU_TYPE_REAL = 0, FMU_TYPE_INT = 1, FMU_TYPE_BOOL = 2, FMU_TYPE_STRING = 3 };
+
+/* Longest String value the layer accepts, bytes without the NUL (a longer one is refused with an
+ * FMI error before anything is copied): far above any path or choice, far below a memory problem. */
+#define FMU_MAX_STRING_BYTES ((size_t)1 << 20)
 
 typedef struct {
     const char *model_identifier_fmi2; /* file name of the FMI 2.0 binary, e.g. "RexROV" */
@@ -67,6 +71,20 @@ typedef struct {
 
     /* every field of data restored from a serialised state is in range (see model_validate) */
     int (*validate)(const void *data, int initialized, char *err, size_t errlen);
+
+    /* String parameters (variability fixed: settable until ExitInitializationMode). The layer
+     * owns their text: it copies what the host passes (the host's buffer may go away), frees it
+     * in FreeInstance and keeps it in FMU states and their serialisation, so the model's data
+     * stay plain. The core only maps a value reference to an index 0 .. n_strings - 1, gives the
+     * start value and checks a value: set_string stores in data what the model derives from it
+     * (the index of the choice, say) and nothing else, so that calling it again with the text of
+     * a restored state leaves consistent data unchanged (the layer checks exactly that), or
+     * returns -1 with err naming the variable, the value and the allowed values. A model
+     * without strings sets n_strings = 0 and the three functions NULL. */
+    size_t n_strings;
+    int (*string_index)(unsigned vr); /* -1: not a String variable */
+    const char *(*string_start)(size_t index);
+    int (*set_string)(void *data, size_t index, const char *value, char *err, size_t errlen);
 } fmu_model_t;
 
 /* Defined by the model core linked into this FMU (plant_core.c for RexROV). */
