@@ -12,19 +12,21 @@ model identifier                   Python slave (the readable reference)       C
 ``BacksteppingController``         controllers.backstepping                    uvn_controller_* (kind 1)
 ``HighGainObserver``               controllers.high_gain_observer              uvn_hgo_*
 ``ConventionalRegionController``   controllers.conventional_region             uvn_conv_*
+``NoiseAwareRegionController``     controllers.noise_aware_region_controller   uvn_controller_* (kind 0)
 =================================  =========================================  ===========================
 
 The variables are the Python slave's ports and parameters, read from the class itself, so the
 names, sizes, units, descriptions and defaults cannot drift apart: a port ``x`` of size n is
-``x[1]`` .. ``x[n]``, a size-1 port is ``x``. The slave's string parameters have no FMU
-variable (the shared layer has no String type): ``vehicle``/``model`` (the FMU carries the
-matrices of the project's vehicle file, model "truth", computed by :mod:`controllers.vehicle`
-when the FMU is built), ``backend`` (the FMU is the C kernel), ``ff_sign`` (always
-"corrected", D8) and the trajectory's ``path`` (its sinusoid parameters default to the paper's
-path (53); ``path = "sines"`` is the same arrays set by hand, 6 x 4 axis-major, 24 numbers).
+``x[1]`` .. ``x[n]``, a size-1 port is ``x``. The slave's string parameters are String
+parameters of the FMU (variability fixed), with the slave's names, start values and allowed
+values (:data:`STRING_RULES`); a value the C FMU cannot honour is refused with an FMI error
+saying why, never ignored: ``vehicle`` other than "" (the FMU carries the matrices of the
+project's vehicle file for both ``model`` choices, "truth" and "nominal", computed by
+:mod:`controllers.vehicle` when the FMU is built; it reads no file) and ``backend = "python"``
+(the FMU is the C kernel; "auto" and "c" both run it).
 
 Value references: inputs 1.., outputs 1001.., Real parameters 2001.., Boolean parameters 3001..,
-FMI 3.0 ``time`` 0. Outputs are computed from the inputs last set (direct feedthrough, declared
+String parameters 4001.., FMI 3.0 ``time`` 0. Outputs are computed from the inputs last set (direct feedthrough, declared
 in ModelStructure as the Python slave's FEEDTHROUGH); the state is initialised from the inputs
 at the first output read or doStep, as the Python slave's first ``update_outputs``.
 
@@ -60,16 +62,49 @@ KERNEL_DIR = PACKAGE_DIR.parent / "controllers" / "native"
 LAYER_SOURCES = ("fmu_layer.c",)
 LAYER_HEADERS = ("fmu_layer.h", "fmu_model.h", "glibc_compat.h")
 FMI_LAYER_SOURCE = {2: "fmi2.c", 3: "fmi3.c"}
-CORE_HEADERS = ("ctl_core.h", "ctl_checks.h", "filtered_backstepping_core.h")
+CORE_HEADERS = ("ctl_core.h", "ctl_checks.h", "ctl_path.h", "filtered_backstepping_core.h")
 KERNEL_HEADERS = ("uvcosim_native.h", "uvcosim_conventional.h")
 GENERATED_HEADER = "ctl_vars.h"
 # -ffp-contract=off: no fused multiply-add, as the kernels' own library (bit-identical results)
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-ffp-contract=off",
           "-Wall", "-Wextra", "-Werror"]
-LAYOUT_VERSION = 1
+LAYOUT_VERSION = 2  # 2: the String parameters' choices in the data
 
-VR_TIME, VR_IN, VR_OUT, VR_REAL_PARAM, VR_BOOL_PARAM = 0, 1, 1001, 2001, 3001
-STRING_PARAMETERS_NOT_IN_FMU = ("vehicle", "model", "backend", "ff_sign", "path")
+VR_TIME, VR_IN, VR_OUT, VR_REAL_PARAM, VR_BOOL_PARAM, VR_STRING_PARAM = 0, 1, 1001, 2001, 3001, 4001
+
+
+@dataclass(frozen=True)
+class StringRule:
+    """What the FMU does with a string parameter of the Python slaves (named without prefix)."""
+
+    python: tuple[str, ...] | None  # the values the Python slave accepts (None: any text, a file path)
+    fmu: tuple[str, ...]            # the values the FMU honours; the C choice index is the position
+    refused: str = ""               # why the FMU refuses a value the Python slave accepts
+
+
+def _string_rules() -> dict[str, StringRule]:
+    """The allowed values, read from the modules that check them so that they cannot drift apart."""
+    from controllers.backends import BACKENDS
+    from controllers.filtered_backstepping import FF_SIGNS
+    from controllers.noise_aware_region_controller import POSE_SOURCES
+    from controllers.trajectory import PATHS
+    from controllers.vehicle import MODELS as VEHICLE_MODELS
+    return {
+        "vehicle": StringRule(None, ("",), "this FMU reads no vehicle file: it carries the matrices of the project's "
+                                           "vehicle file fmu_plant/rexrov.json, computed when the FMU was built (use "
+                                           "the Python slave for another vehicle file, or rebuild the FMU from an "
+                                           "edited rexrov.json)"),
+        "model": StringRule(tuple(VEHICLE_MODELS), tuple(VEHICLE_MODELS)),
+        "backend": StringRule(tuple(BACKENDS), tuple(b for b in BACKENDS if b != "python"),
+                              "this FMU is the C kernel of controllers/native ('auto' and 'c' both run it); the "
+                              "Python reference code runs only in the Python slave"),
+        "ff_sign": StringRule(tuple(FF_SIGNS), tuple(FF_SIGNS)),
+        "path": StringRule(tuple(PATHS), tuple(PATHS)),
+        "pose_source": StringRule(tuple(POSE_SOURCES), tuple(POSE_SOURCES)),
+    }
+
+
+STRING_RULES = _string_rules()
 
 
 def _c_name(port: str) -> str:
@@ -89,6 +124,7 @@ class ControllerModel:
     matrices: tuple[str, ...] = ()   # vehicle matrices baked into ctl_vars.h (CTL_<NAME>)
     start_inputs: tuple[str, ...] = ()  # inputs the initial state is computed from
     defaults: dict = field(default_factory=dict)  # start values differing from the slave's
+    extra_feedthrough: dict = field(default_factory=dict)  # output -> inputs beyond the slave's FEEDTHROUGH
 
 
 def _paper_path_defaults() -> dict:
@@ -108,7 +144,7 @@ _PAPER_PATH = _paper_path_defaults()
 MODELS: dict[str, ControllerModel] = {m.name: m for m in [
     ControllerModel("ReferenceTrajectory", "controllers.trajectory:ReferenceTrajectory", "trajectory_core.c",
                     "uvcosim_native.c", "reference path x_d(t), x_d_dot(t): the paper's (53) or sums of sinusoids; "
-                    "uvcosim controller-side component", defaults=_PAPER_PATH),
+                    "uvcosim controller-side component"),
     ControllerModel("NussbaumObserver", "controllers.nussbaum_observer:NussbaumObserver", "nussbaum_observer_core.c",
                     "uvcosim_native.c", "Nussbaum-type state observer (7), (9), (10) of the proposed scheme: "
                     "velocity estimate from the measured pose; uvcosim controller-side component",
@@ -130,6 +166,18 @@ MODELS: dict[str, ControllerModel] = {m.name: m for m in [
                     "conventional region tracking controller (56) with the spec's PROPOSED gains (D13, the paper "
                     "gives none); uvcosim controller-side component", ("M", "M_inv", "B_pinv"),
                     ("eta_meas", "nu_hat", "x_d", "x_d_dot")),
+    ControllerModel("NoiseAwareRegionController",
+                    "controllers.noise_aware_region_controller:NoiseAwareRegionController",
+                    "noise_aware_controller_core.c", "uvcosim_native.c",
+                    "variant of the proposed region tracking controller (37) for real sensors: the law fed the "
+                    "observer's predicted pose, the barrier on a band tightened by the sensor's accuracy (issue 14); "
+                    "uvcosim controller-side component", ("BpM",),
+                    ("eta_meas", "x1_hat", "x2_hat", "x_d", "x_d_dot"),
+                    # the pose the law reads is x1_hat + tau v_hat when pose_source = 'observer': every output
+                    # that reads eta_meas may read x1_hat and x2_hat instead (the slave's FEEDTHROUGH is the
+                    # paper's law's, which under-declares for this choice)
+                    extra_feedthrough={"e1": ("x1_hat", "x2_hat"), "rho_minus_z": ("x1_hat", "x2_hat"),
+                                       "barrier_violations": ("x1_hat", "x2_hat")}),
     ControllerModel("ProposedDigitalController", "fmu_controllers.combined:ProposedDigitalController",
                     "digital_controller_core.c", "uvcosim_native.c",
                     "the proposed digital controller as one FMU: reference path (53), Nussbaum state observer "
@@ -161,7 +209,7 @@ def fmu_file_name(model: ControllerModel, fmi_version: int) -> str:
 class Var:
     name: str
     vr: int
-    kind: str           # "Real" | "Boolean"
+    kind: str           # "Real" | "Boolean" | "String"
     causality: str      # "input" | "output" | "parameter"
     description: str
     unit: str = ""
@@ -192,11 +240,12 @@ def variable_table(model: ControllerModel) -> list[Var]:
     """Every scalar variable of the FMU in ModelVariables order (FMI 2.0: no ``time``)."""
     cls = slave_class(model)
     out: list[Var] = []
-    counters = {"input": 0, "output": 0, "real": 0, "bool": 0}
+    counters = {"input": 0, "output": 0, "real": 0, "bool": 0, "string": 0}
 
     def add(port, causality, kind, starts):
-        key = causality if causality != "parameter" else ("bool" if kind == "Boolean" else "real")
-        base = {"input": VR_IN, "output": VR_OUT, "real": VR_REAL_PARAM, "bool": VR_BOOL_PARAM}[key]
+        key = causality if causality != "parameter" else {"Boolean": "bool", "String": "string"}.get(kind, "real")
+        base = {"input": VR_IN, "output": VR_OUT, "real": VR_REAL_PARAM, "bool": VR_BOOL_PARAM,
+                "string": VR_STRING_PARAM}[key]
         units = element_units(port.unit, port.size) if kind == "Real" else [""] * port.size
         names = port.scalar_names()
         for i, name in enumerate(names):
@@ -211,14 +260,17 @@ def variable_table(model: ControllerModel) -> list[Var]:
     for port in cls.OUTPUTS:
         add(port, "output", "Real", None)
     for port in cls.PARAMETERS:
-        if port.kind == "string":
-            if port.name.rsplit(".", 1)[-1] not in STRING_PARAMETERS_NOT_IN_FMU:
-                raise BuildError(f"{model.name}: string parameter {port.name!r} has no FMU counterpart")
-            continue
         start = model.defaults.get(port.name, port.start)
-        if port.name.startswith("trajectory.") and port.name[len("trajectory."):] in _PAPER_PATH:
-            start = _PAPER_PATH[port.name[len("trajectory."):]]  # the combined FMU's path: (53) too
-        if port.kind == "boolean":
+        if port.kind == "string":
+            rule = STRING_RULES.get(port.name.rsplit(".", 1)[-1])
+            if rule is None:
+                raise BuildError(f"{model.name}: string parameter {port.name!r} has no entry in "
+                                 "fmu_controllers.build.STRING_RULES (its allowed values in the FMU)")
+            if port.size != 1 or start not in rule.fmu:
+                raise BuildError(f"{model.name}: string parameter {port.name!r} has the default {start!r}, "
+                                 f"which the FMU does not honour (it honours {rule.fmu})")
+            add(port, "parameter", "String", [start])
+        elif port.kind == "boolean":
             add(port, "parameter", "Boolean", [bool(start)] * port.size)
         elif port.kind == "real":
             values = np.broadcast_to(np.asarray(start, dtype=float), (port.size,)).tolist()
@@ -229,7 +281,10 @@ def variable_table(model: ControllerModel) -> list[Var]:
 
 
 def _feedthrough(model: ControllerModel) -> dict[str, list[str]]:
-    return {k: list(v) for k, v in slave_class(model).FEEDTHROUGH.items()}
+    feed = {k: list(v) for k, v in slave_class(model).FEEDTHROUGH.items()}
+    for output, inputs in model.extra_feedthrough.items():
+        feed[output] = feed.get(output, []) + [i for i in inputs if i not in feed.get(output, [])]
+    return feed
 
 
 # ----------------------------------------------------------------------------------------------
@@ -238,11 +293,64 @@ def _feedthrough(model: ControllerModel) -> dict[str, list[str]]:
 TOKEN_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 
 
-def _matrices(model: ControllerModel) -> dict[str, list[float]]:
-    """The vehicle matrices the core needs, row-major, from controllers.vehicle (model 'truth')."""
+def _matrices(model: ControllerModel) -> dict[str, list[list[float]]]:
+    """The vehicle matrices the core needs, row-major, from controllers.vehicle: one per choice of
+    the parameter ``model`` (STRING_RULES["model"].fmu order, the C choice index)."""
     from controllers.vehicle import load_vehicle
-    vehicle = load_vehicle("", "truth")
-    return {name: np.asarray(getattr(vehicle, name), dtype=float).ravel().tolist() for name in model.matrices}
+    vehicles = [load_vehicle("", choice) for choice in STRING_RULES["model"].fmu]
+    return {name: [np.asarray(getattr(v, name), dtype=float).ravel().tolist() for v in vehicles]
+            for name in model.matrices}
+
+
+def _c_string(text: str) -> str:
+    """text as a C string literal (the choices and messages are plain ASCII)."""
+    if not text.isascii():
+        raise BuildError(f"string {text!r} is not ASCII")
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _quoted(values) -> str:
+    return ", ".join(repr(v) for v in values)
+
+
+def _string_header(strings: list[Var]) -> list[str]:
+    """ctl_vars.h lines of the String parameters: names, starts, choices, and the texts of the refusals."""
+    if not strings:
+        return []
+    lines = [f"#define CTL_VR_STRING_PARAM {VR_STRING_PARAM}", f"#define CTL_N_STRING_PARAMS {len(strings)}"]
+    lines += [f"#define S_{_c_name(v.name)} {v.offset}" for v in strings]
+    lines += ["static const char *const CTL_STRING_PARAM_NAMES[CTL_N_STRING_PARAMS] = {"]
+    lines += [f"    {_c_string(v.name)}," for v in strings]
+    lines += ["};", "static const char *const CTL_STRING_PARAM_STARTS[CTL_N_STRING_PARAMS] = {"]
+    lines += [f"    {_c_string(v.start)}, /* {v.name} */" for v in strings]
+    lines += ["};", "/* the values the FMU honours (the choice index is the position), NULL-terminated */"]
+    for v in strings:
+        rule = STRING_RULES[v.name.rsplit(".", 1)[-1]]
+        lines.append(f"static const char *const CTL_CHOICES_{v.offset}[] = {{"
+                     + "".join(f"{_c_string(c)}, " for c in rule.fmu) + "NULL};")
+    lines += ["static const char *const *const CTL_STRING_CHOICES[CTL_N_STRING_PARAMS] = {"]
+    lines += [f"    CTL_CHOICES_{v.offset}," for v in strings]
+    lines += ["};", "/* the values the Python slave accepts, as its error lists them (NULL: any text) */",
+              "static const char *const CTL_STRING_PYTHON_CHOICES[CTL_N_STRING_PARAMS] = {"]
+    for v in strings:
+        rule = STRING_RULES[v.name.rsplit(".", 1)[-1]]
+        lines.append(f"    {_c_string('(' + _quoted(rule.python) + ')') if rule.python is not None else 'NULL'},")
+    lines += ["};", "/* why the FMU refuses a value the Python slave accepts (\"\": it refuses none) */",
+              "static const char *const CTL_STRING_REFUSED[CTL_N_STRING_PARAMS] = {"]
+    for v in strings:
+        lines.append(f"    {_c_string(STRING_RULES[v.name.rsplit('.', 1)[-1]].refused)},")
+    lines.append("};")
+    if any(v.name.rsplit(".", 1)[-1] == "ff_sign" for v in strings):
+        from controllers.filtered_backstepping import FF_SIGNS
+        lines += ["/* s_ff of D8 per choice of ff_sign */", "static const double CTL_FF_SIGN_VALUES[] = {"
+                  + ", ".join(_fmt(FF_SIGNS[c]) for c in STRING_RULES["ff_sign"].fmu) + "};"]
+    if any(v.name.rsplit(".", 1)[-1] == "path" for v in strings):
+        lines.append("/* path = 'paper': the paper's (53) as sinusoids, 6 x 4 axis-major (controllers.trajectory) */")
+        for key in ("offset", "amplitude", "omega", "phase"):
+            values = _PAPER_PATH[key]
+            lines.append(f"static const double CTL_PAPER_{key.upper()}[{len(values)}] = {{"
+                         + ", ".join(_fmt(x) for x in values) + "};")
+    return lines
 
 
 def generate_header(model: ControllerModel, table: list[Var], token: str, fmi_version: int) -> str:
@@ -251,8 +359,9 @@ def generate_header(model: ControllerModel, table: list[Var], token: str, fmi_ve
     outs = [v for v in table if v.causality == "output"]
     reals = [v for v in table if v.causality == "parameter" and v.kind == "Real"]
     bools = [v for v in table if v.causality == "parameter" and v.kind == "Boolean"]
+    strings = [v for v in table if v.causality == "parameter" and v.kind == "String"]
     lines = [f"/* Generated by fmu_controllers/build.py for {model.name}: do not edit. */",
-             "#ifndef CTL_VARS_H", "#define CTL_VARS_H", "",
+             "#ifndef CTL_VARS_H", "#define CTL_VARS_H", "", "#include <stddef.h>", "#include <stdint.h>", "",
              f'#define CTL_INSTANTIATION_TOKEN "{token}"',
              f'#define CTL_MODEL_IDENTIFIER_FMI2 "{model_identifier(model, 2)}"',
              f'#define CTL_MODEL_IDENTIFIER_FMI3 "{model_identifier(model, 3)}"',
@@ -290,10 +399,13 @@ def generate_header(model: ControllerModel, table: list[Var], token: str, fmi_ve
         lines += ["};", "static const char *const CTL_BOOL_PARAM_NAMES[CTL_N_BOOL_PARAMS] = {"]
         lines += [f'    "{v.name}",' for v in bools]
         lines.append("};")
-    for name, values in _matrices(model).items():
-        lines += [f"/* {name} of the project's vehicle file (controllers.vehicle, model 'truth'), row-major */",
-                  f"static const double CTL_{name.upper()}[{len(values)}] = {{"]
-        lines += [f"    {_fmt(x)}," for x in values]
+    lines += _string_header(strings)
+    for name, per_model in _matrices(model).items():
+        lines += [f"/* {name} of the project's vehicle file (controllers.vehicle), row-major, per choice of "
+                  f"'model' ({_quoted(STRING_RULES['model'].fmu)}) */",
+                  f"static const double CTL_{name.upper()}_BY_MODEL[{len(per_model)}][{len(per_model[0])}] = {{"]
+        for values in per_model:
+            lines += ["    {"] + [f"        {_fmt(x)}," for x in values] + ["    },"]
         lines.append("};")
     lines += ["", "#endif", ""]
     return "\n".join(lines)
@@ -390,11 +502,15 @@ def generate_model_description(model: ControllerModel, table: list[Var], token: 
         unit = f' unit={quoteattr(v.unit)}' if v.unit else ""
         if v.kind == "Boolean":
             start = f' start="{str(bool(v.start)).lower()}"'
+        elif v.kind == "String":
+            start = f" start={quoteattr(v.start)}"
         else:
             start = f' start="{_fmt(v.start)}"' if v.start is not None else ""
         if fmi_version == 2:
-            inner = (f"<Boolean{start}/>" if v.kind == "Boolean" else f"<Real{unit}{start}/>")
+            inner = {"Boolean": f"<Boolean{start}/>", "String": f"<String{start}/>"}.get(v.kind, f"<Real{unit}{start}/>")
             lines.append(f"    <ScalarVariable {attrs}>\n      {inner}\n    </ScalarVariable>")
+        elif v.kind == "String":  # FMI 3.0: the start value is an element
+            lines.append(f"    <String {attrs}>\n      <Start value={quoteattr(v.start)}/>\n    </String>")
         else:
             tag = "Boolean" if v.kind == "Boolean" else "Float64"
             lines.append(f"    <{tag} {attrs}{unit if v.kind != 'Boolean' else ''}{start}/>")

@@ -74,6 +74,16 @@ def conventional_region_controller_fmi3() -> Path:
     return _ensure("ConventionalRegionController", 3)
 
 
+def noise_aware_region_controller_fmi2() -> Path:
+    """``builtin:NoiseAwareRegionController``: the proposed controller's variant for real sensors (issue 14), FMI 2.0."""
+    return _ensure("NoiseAwareRegionController", 2)
+
+
+def noise_aware_region_controller_fmi3() -> Path:
+    """``builtin:NoiseAwareRegionController_fmi3``: the same, FMI 3.0."""
+    return _ensure("NoiseAwareRegionController", 3)
+
+
 def proposed_digital_controller_fmi2() -> Path:
     """``builtin:ProposedDigitalController``: path, Nussbaum observer and region controller as one FMU, FMI 2.0."""
     return _ensure("ProposedDigitalController", 2)

@@ -14,6 +14,8 @@ import numpy as np
 
 from cosim.fmu_slave import FmuSlave
 
+H = 0.001  # the communication step of the comparisons (s)
+
 
 def python_slave(model_name: str, name: str = "slave", **parameters):
     """The Python slave of a controller-side FMU model (backend as given, default 'auto')."""
@@ -55,3 +57,18 @@ def run_open_loop(fmu, py, inputs: dict[str, np.ndarray], t0: float, h: float, n
             if k < n_steps:
                 slave.do_step(t, h)
     return res
+
+
+def recorded_inputs(model_name: str, n: int, seed: int = 3) -> dict[str, np.ndarray]:
+    """Inputs for n + 1 points as a loop would give them: smooth poses, noisy forces and estimates
+    (name -> (n + 1, size), row k at k H), for the inputs of the controller-side FMU ``model_name``."""
+    from fmu_controllers.build import model_of, slave_class
+    rng = np.random.default_rng(seed)
+    t = np.arange(n + 1) * H
+    eta = np.stack([(0.5 + 0.1 * i) * np.sin(0.7 * t + i) for i in range(6)], axis=1)
+    eta[:, :3] += [1.0, 1.0, -1.0]
+    x_d = eta * 0.8 + 0.3
+    table = {"eta_meas": eta, "u": rng.normal(0.0, 800.0, (n + 1, 8)), "F_hat": rng.normal(0.0, 0.05, (n + 1, 6)),
+             "x1_hat": eta + rng.normal(0.0, 0.01, (n + 1, 6)), "x2_hat": rng.normal(0.0, 0.4, (n + 1, 6)),
+             "x_d": x_d, "x_d_dot": rng.normal(0.0, 0.2, (n + 1, 6)), "nu_hat": rng.normal(0.0, 0.3, (n + 1, 6))}
+    return {p.name: table[p.name] for p in slave_class(model_of(model_name)).INPUTS}

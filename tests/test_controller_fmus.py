@@ -18,26 +18,12 @@ from fmpy.validation import validate_fmu
 
 from cosim.fmu_slave import FmuSlave
 from cosim.slave import SlaveError
-from fmu_controllers.build import MODELS, ensure_fmu, model_of, slave_class, variable_table
-from fmu_controllers.testing import open_pair, python_slave, run_open_loop
+from fmu_controllers.build import MODELS, ensure_fmu, model_of, variable_table
+from fmu_controllers.testing import H, open_pair, python_slave, recorded_inputs, run_open_loop
 
 ALL = list(MODELS)
 DIGITAL = "ProposedDigitalController"  # three slaves in one FMU: no Python slave of its own
 NAMES = [n for n in ALL if n != DIGITAL]
-H = 0.001
-
-
-def recorded_inputs(model_name: str, n: int, seed: int = 3) -> dict[str, np.ndarray]:
-    """Inputs for n + 1 points as a loop would give them: smooth poses, noisy forces and estimates."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(n + 1) * H
-    eta = np.stack([(0.5 + 0.1 * i) * np.sin(0.7 * t + i) for i in range(6)], axis=1)
-    eta[:, :3] += [1.0, 1.0, -1.0]
-    x_d = eta * 0.8 + 0.3
-    table = {"eta_meas": eta, "u": rng.normal(0.0, 800.0, (n + 1, 8)), "F_hat": rng.normal(0.0, 0.05, (n + 1, 6)),
-             "x1_hat": eta + rng.normal(0.0, 0.01, (n + 1, 6)), "x2_hat": rng.normal(0.0, 0.4, (n + 1, 6)),
-             "x_d": x_d, "x_d_dot": rng.normal(0.0, 0.2, (n + 1, 6)), "nu_hat": rng.normal(0.0, 0.3, (n + 1, 6))}
-    return {p.name: table[p.name] for p in slave_class(model_of(model_name)).INPUTS}
 
 
 def assert_relative(got: dict, expected: dict, rtol: float):
@@ -65,11 +51,13 @@ def test_ports_parameters_units_and_feedthrough_are_the_python_slaves(name):
     for causality in ("input", "output"):
         assert {n: p.size for n, p in fmu.ports_of(causality).items()} == \
                {n: p.size for n, p in py.ports_of(causality).items()}
-    fmu_params = set(fmu.ports_of("parameter"))
-    py_params = {n for n, p in py.ports_of("parameter").items() if p.kind != "string"}
-    assert fmu_params == py_params
-    # ModelStructure: the FMU's direct feedthrough is the Python slave's, port by port
-    assert fmu.feedthrough() == {o: set(py.FEEDTHROUGH.get(o, [])) for o in py.ports_of("output")}
+    # every parameter, the string ones too (String parameters, tests/test_fmu_strings.py)
+    assert {n: p.kind for n, p in fmu.ports_of("parameter").items()} == \
+           {n: p.kind for n, p in py.ports_of("parameter").items()}
+    # ModelStructure: the FMU's direct feedthrough is the Python slave's, port by port (the variant's
+    # pose substitution adds x1_hat, x2_hat where the paper's law reads eta_meas: model.extra_feedthrough)
+    extra = model_of(name).extra_feedthrough
+    assert fmu.feedthrough() == {o: set(py.FEEDTHROUGH.get(o, [])) | set(extra.get(o, ())) for o in py.ports_of("output")}
     # every real input/output carries a unit that the model description defines
     md = ET.fromstring(zipfile.ZipFile(ensure_fmu(name, 2)).read("modelDescription.xml"))
     units = {u.get("name") for u in md.iter("Unit")}
@@ -221,7 +209,7 @@ def test_the_digital_controllers_parameters_are_the_three_slaves_prefixed():
     params = set(fmu.ports_of("parameter"))
     for prefix, model in (("trajectory", "ReferenceTrajectory"), ("observer", "NussbaumObserver"),
                           ("controller", "RegionTrackingController")):
-        part = {f"{prefix}.{n}" for n, p in python_slave(model).ports_of("parameter").items() if p.kind != "string"}
+        part = {f"{prefix}.{n}" for n in python_slave(model).ports_of("parameter")}
         assert part <= params
     assert set(fmu.ports_of("input")) == {"eta_meas"}
     assert fmu.feedthrough()["u"] == {"eta_meas"} and fmu.feedthrough()["x1_hat"] == set()

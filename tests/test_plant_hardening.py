@@ -21,32 +21,7 @@ from fmpy.fmi1 import FMICallException
 from fmu_plant import build
 from fmu_plant.testing import open_plant
 
-HEADER = 136          # serialised state: header bytes, then the payload (see fmu_layer.c)
-FRAME = 16            # the payload starts with the layer's frame, then the model's data
-
-
-def expect_error(plant, action, *fragments):
-    """action() must fail with an FMI error whose log names every fragment."""
-    plant.messages.clear()
-    with pytest.raises(FMICallException):
-        action()
-    text = " | ".join(plant.errors())
-    for frag in fragments:
-        assert frag in text, f"{frag!r} not in log: {text!r}"
-    return text
-
-
-class StateAPI:
-    """The FMU-state calls of either FMI version under one set of names."""
-
-    def __init__(self, plant):
-        f = plant.fmu
-        two = plant.fmi_version == 2
-        self.get = f.getFMUstate if two else f.getFMUState
-        self.set = f.setFMUstate if two else f.setFMUState
-        self.free = f.freeFMUstate if two else f.freeFMUState
-        self.ser = f.serializeFMUstate if two else f.serializeFMUState
-        self.deser = f.deSerializeFMUstate if two else f.deserializeFMUState
+from fmu_state_support import FRAME, HEADER, StateAPI, expect_error, fnv1a, reseal  # noqa: F401 - shared
 
 
 # ------------------------------------------------------------------------------------------
@@ -125,19 +100,6 @@ def test_a_lag_too_fast_for_the_solver_is_refused_at_initialisation(fmi_version)
 # ------------------------------------------------------------------------------------------
 # serialised FMU states
 # ------------------------------------------------------------------------------------------
-def fnv1a(data: bytes, h: int = 0xcbf29ce484222325) -> int:
-    for b in data:
-        h = ((h ^ b) * 0x100000001b3) & 0xFFFFFFFFFFFFFFFF
-    return h
-
-
-def reseal(blob: bytearray) -> bytes:
-    """Recompute the checksum of an edited blob (what an attacker can do: it has no key)."""
-    h = fnv1a(bytes(blob[HEADER:]), fnv1a(bytes(blob[:128])))
-    blob[128:136] = struct.pack("<Q", h)
-    return bytes(blob)
-
-
 def find_int64(blob: bytes, value: int) -> int:
     """Offset of the one int64 field with this value in the model's data."""
     pattern = struct.pack("<q", value)

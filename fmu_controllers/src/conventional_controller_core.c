@@ -46,12 +46,13 @@ static void ctl_prepare(ctl_data_t *d)
     uvn_conv_params *p = &d->m.p;
     int i, j;
     double sigma = d->par[P_sigma];
+    const double *M = CTL_M_BY_MODEL[d->spar[S_model]];
     static const double lin[3] = { -0.5, 0.0, 0.5 }, ang[2] = { -0.2, 0.2 };
     for (i = 0; i < 6; i++) {
         p->r[i] = d->par[P_r + i];
         p->kappa[i] = d->par[P_kappa + i];
-        p->K_d[i] = d->par[P_kd_over_m] * CTL_M[i * 6 + i];
-        p->K_p[i] = d->par[P_kp_over_m] * CTL_M[i * 6 + i];
+        p->K_d[i] = d->par[P_kd_over_m] * M[i * 6 + i];
+        p->K_p[i] = d->par[P_kp_over_m] * M[i * 6 + i];
     }
     p->alpha_v = d->par[P_alpha_v];
     p->k_s = d->par[P_k_s];
@@ -68,9 +69,9 @@ static void ctl_prepare(ctl_data_t *d)
         }
         p->mu2_scaled[j] = s * p->inv_s2;
     }
-    memcpy(p->M, CTL_M, sizeof(p->M));
-    memcpy(p->M_inv, CTL_M_INV, sizeof(p->M_inv));
-    memcpy(p->B_pinv, CTL_B_PINV, sizeof(p->B_pinv));
+    memcpy(p->M, M, sizeof(p->M));
+    memcpy(p->M_inv, CTL_M_INV_BY_MODEL[d->spar[S_model]], sizeof(p->M_inv));
+    memcpy(p->B_pinv, CTL_B_PINV_BY_MODEL[d->spar[S_model]], sizeof(p->B_pinv));
 }
 
 static int ctl_start(ctl_data_t *d, double t, char *err, size_t n)

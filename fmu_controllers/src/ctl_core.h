@@ -1,10 +1,12 @@
 /*
  * The generic part of a controller-side model core of the shared FMI layer (fmu_model.h).
  *
- * A controller core is a sampled system: real inputs, real outputs, real and Boolean
+ * A controller core is a sampled system: real inputs, real outputs, real, Boolean and String
  * parameters (generated into ctl_vars.h by fmu_controllers/build.py from the Python slave's
  * ports and parameters) and a model part `ctl_model_t` (derived constants and the kernel's
- * state). The model file defines ctl_model_t and five hooks, then includes this file:
+ * state). A String parameter is one of a list of choices (the slave's allowed values that the
+ * C FMU can honour): the layer keeps its text, the data keep the index of the choice in spar[],
+ * which ctl_prepare reads (the vehicle matrices of `model`, s_ff of `ff_sign`, the `path`). The model file defines ctl_model_t and five hooks, then includes this file:
  *
  *   ctl_check(d, err, n)          parameter ranges (an error naming the parameter and value)
  *   ctl_prepare(d)                derived constants from the checked parameters
@@ -29,6 +31,11 @@
 #include "fmu_model.h"
 #include "ctl_vars.h"
 
+#ifndef CTL_N_STRING_PARAMS
+#define CTL_N_STRING_PARAMS 0
+#define CTL_VR_STRING_PARAM 4001
+#endif
+
 /* Internal steps one doStep may take (RK4 sub-steps of the kernels): about 1 s of CPU. */
 #define CTL_MAX_SUBSTEPS 1e6
 
@@ -43,6 +50,7 @@ typedef struct {
     double out[CTL_N_OUT];
     double par[CTL_N_REAL_PARAMS];
     int32_t bpar[CTL_N_BOOL_PARAMS > 0 ? CTL_N_BOOL_PARAMS : 1];
+    int32_t spar[CTL_N_STRING_PARAMS > 0 ? CTL_N_STRING_PARAMS : 1]; /* the choice index of each String */
     ctl_model_t m;
 } ctl_data_t;
 
@@ -208,6 +216,8 @@ static int ctl_var_class(int type, unsigned vr)
         if (ctl_in(vr, CTL_VR_REAL_PARAM, CTL_N_REAL_PARAMS)) return FMU_VAR_PARAMETER;
     } else if (type == FMU_TYPE_BOOL) {
         if (ctl_in(vr, CTL_VR_BOOL_PARAM, CTL_N_BOOL_PARAMS)) return FMU_VAR_PARAMETER;
+    } else if (type == FMU_TYPE_STRING) {
+        if (ctl_in(vr, CTL_VR_STRING_PARAM, CTL_N_STRING_PARAMS)) return FMU_VAR_PARAMETER;
     }
     return FMU_VAR_UNKNOWN;
 }
@@ -223,6 +233,10 @@ static const char *ctl_var_name(int type, unsigned vr, char *buf, size_t n)
 #if CTL_N_BOOL_PARAMS > 0
     if (type == FMU_TYPE_BOOL && ctl_in(vr, CTL_VR_BOOL_PARAM, CTL_N_BOOL_PARAMS))
         return CTL_BOOL_PARAM_NAMES[vr - CTL_VR_BOOL_PARAM];
+#endif
+#if CTL_N_STRING_PARAMS > 0
+    if (type == FMU_TYPE_STRING && ctl_in(vr, CTL_VR_STRING_PARAM, CTL_N_STRING_PARAMS))
+        return CTL_STRING_PARAM_NAMES[vr - CTL_VR_STRING_PARAM];
 #endif
     snprintf(buf, n, "(value reference %u)", vr);
     return buf;
@@ -305,6 +319,69 @@ static int ctl_set_bool(void *data, unsigned vr, int value, char *err, size_t n)
     return 0;
 }
 
+/* ---- String parameters (fmu_model.h): the layer keeps the text, spar[] the choice ---- */
+
+#if CTL_N_STRING_PARAMS > 0
+static int ctl_string_index(unsigned vr)
+{ return ctl_in(vr, CTL_VR_STRING_PARAM, CTL_N_STRING_PARAMS) ? (int)(vr - CTL_VR_STRING_PARAM) : -1; }
+
+static const char *ctl_string_start(size_t index) { return CTL_STRING_PARAM_STARTS[index]; }
+
+static int ctl_n_choices(size_t index)
+{
+    int k = 0;
+    while (CTL_STRING_CHOICES[index][k]) k++;
+    return k;
+}
+
+/* The choices of String `index` as text: 'a', 'b' (at most n bytes). */
+static void ctl_choices_text(size_t index, char *buf, size_t n)
+{
+    int k;
+    size_t used = 0;
+    buf[0] = '\0';
+    for (k = 0; CTL_STRING_CHOICES[index][k] && used < n; k++) {
+        int w = snprintf(buf + used, n - used, "%s'%s'", k ? ", " : "", CTL_STRING_CHOICES[index][k]);
+        if (w < 0) break;
+        used += (size_t)w;
+    }
+}
+
+/* The Python slave's checks (backends.choose_kernel, trajectory, filtered_backstepping, ...): a value
+ * the slave refuses is refused with the slave's allowed values; a value the slave accepts but this
+ * FMU cannot honour is refused saying why. The value is shown cut at 80 bytes, with its length. */
+static int ctl_set_string(void *data, size_t index, const char *value, char *err, size_t n)
+{
+    ctl_data_t *d = (ctl_data_t *)data;
+    const char *name = CTL_STRING_PARAM_NAMES[index];
+    const size_t len = strlen(value);
+    char shown[128], choices[256];
+    int k;
+    for (k = 0; CTL_STRING_CHOICES[index][k]; k++)
+        if (strcmp(value, CTL_STRING_CHOICES[index][k]) == 0) {
+            d->spar[index] = k;
+            return 0;
+        }
+    if (len > 80)
+        snprintf(shown, sizeof(shown), "'%.80s...' (%zu bytes)", value, len);
+    else
+        snprintf(shown, sizeof(shown), "'%s'", value);
+    ctl_choices_text(index, choices, sizeof(choices));
+    if (CTL_STRING_PYTHON_CHOICES[index] && CTL_STRING_REFUSED[index][0] == '\0')
+        snprintf(err, n, "parameter '%s' = %s: expected one of %s", name, shown, CTL_STRING_PYTHON_CHOICES[index]);
+    else if (CTL_STRING_PYTHON_CHOICES[index])
+        snprintf(err, n, "parameter '%s' = %s: expected one of %s, and of these this FMU honours only %s: %s", name,
+                 shown, CTL_STRING_PYTHON_CHOICES[index], choices, CTL_STRING_REFUSED[index]);
+    else
+        snprintf(err, n, "parameter '%s' = %s is refused by this FMU, which honours only %s: %s", name, shown, choices,
+                 CTL_STRING_REFUSED[index]);
+    return -1;
+}
+#define CTL_STRING_FUNCTIONS ctl_string_index, ctl_string_start, ctl_set_string
+#else
+#define CTL_STRING_FUNCTIONS NULL, NULL, NULL
+#endif
+
 /* A restored state: the layer's fields, the parameters and every stored number are sane. */
 static int ctl_validate(const void *data, int initialized, char *err, size_t n)
 {
@@ -327,6 +404,14 @@ static int ctl_validate(const void *data, int initialized, char *err, size_t n)
     for (i = 0; i < (size_t)CTL_N_BOOL_PARAMS; i++)
         if (d->bpar[i] != 0 && d->bpar[i] != 1) {
             snprintf(err, n, "the FMU state's Boolean parameter %zu is neither 0 nor 1", i + 1);
+            return -1;
+        }
+#endif
+#if CTL_N_STRING_PARAMS > 0
+    for (i = 0; i < (size_t)CTL_N_STRING_PARAMS; i++)
+        if (d->spar[i] < 0 || d->spar[i] >= ctl_n_choices(i)) {
+            snprintf(err, n, "the FMU state's choice %d of String parameter %s is out of range", (int)d->spar[i],
+                     CTL_STRING_PARAM_NAMES[i]);
             return -1;
         }
 #endif
@@ -355,10 +440,8 @@ const fmu_model_t FMU_MODEL = {
     ctl_get_bool,
     ctl_set_bool,
     ctl_validate,
-    0, /* no String variables yet */
-    NULL,
-    NULL,
-    NULL,
+    CTL_N_STRING_PARAMS,
+    CTL_STRING_FUNCTIONS,
 };
 
 #endif

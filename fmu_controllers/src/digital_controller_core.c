@@ -1,5 +1,5 @@
 /*
- * ProposedDigitalController as a model core of the shared FMI layer: the reference path (53),
+ * ProposedDigitalController as a model core of the shared FMI layer: the reference path (53) (or sines),
  * the Nussbaum state observer (7)-(10) and the region tracking controller (37) of one computer,
  * in their internal order (fmu_controllers/combined.py), over the kernels of controllers/native:
  * at t_k the path, then the observer's outputs, then the controller's from them; over the step
@@ -11,14 +11,15 @@
 #include "glibc_compat.h"
 #include "uvcosim_native.h"
 
-#define TRJ_MAX_TERMS 4
-#define OUT_CTL       0                                     /* controller outputs in out[] (UVN_CTL_OUT_SIZE) */
-#define OUT_OBS       UVN_CTL_OUT_SIZE                      /* then the observer's (UVN_OBS_OUT_SIZE) */
-#define OUT_TRJ       (UVN_CTL_OUT_SIZE + UVN_OBS_OUT_SIZE) /* then x_d, x_d_dot (12) */
+#include "ctl_vars.h"
+#include "ctl_path.h"
+
+#define OUT_CTL 0                                     /* controller outputs in out[] (UVN_CTL_OUT_SIZE) */
+#define OUT_OBS UVN_CTL_OUT_SIZE                      /* then the observer's (UVN_OBS_OUT_SIZE) */
+#define OUT_TRJ (UVN_CTL_OUT_SIZE + UVN_OBS_OUT_SIZE) /* then x_d, x_d_dot (12) */
 
 typedef struct {
-    double offset[6], amp[6 * TRJ_MAX_TERMS], omega[6 * TRJ_MAX_TERMS], phase[6 * TRJ_MAX_TERMS];
-    double amp_omega[6 * TRJ_MAX_TERMS], n_terms;
+    ctl_path_t path;
     uvn_observer_params op;
     uvn_controller_params cp;
     double obs_state[UVN_OBS_STATE_SIZE];
@@ -115,34 +116,6 @@ static int ctl_check(const ctl_data_t *d, char *err, size_t n)
     return 0;
 }
 
-static void prepare_trajectory(ctl_data_t *d)
-{
-    int i, k, kept = 0, col = 0;
-    for (i = 0; i < 6; i++) d->m.offset[i] = d->par[P_trajectory_offset + i];
-    for (k = 0; k < TRJ_MAX_TERMS; k++)
-        for (i = 0; i < 6; i++)
-            if (d->par[P_trajectory_amplitude + i * TRJ_MAX_TERMS + k] != 0.0) {
-                kept++;
-                break;
-            }
-    for (k = 0; k < TRJ_MAX_TERMS; k++) {
-        int any = 0;
-        for (i = 0; i < 6; i++)
-            if (d->par[P_trajectory_amplitude + i * TRJ_MAX_TERMS + k] != 0.0) any = 1;
-        if (!any) continue;
-        for (i = 0; i < 6; i++) {
-            double a = d->par[P_trajectory_amplitude + i * TRJ_MAX_TERMS + k];
-            double w = d->par[P_trajectory_omega + i * TRJ_MAX_TERMS + k];
-            d->m.amp[i * kept + col] = a;
-            d->m.omega[i * kept + col] = w;
-            d->m.phase[i * kept + col] = d->par[P_trajectory_phase + i * TRJ_MAX_TERMS + k];
-            d->m.amp_omega[i * kept + col] = a * w;
-        }
-        col++;
-    }
-    d->m.n_terms = kept;
-}
-
 static void ctl_prepare(ctl_data_t *d)
 {
     uvn_observer_params *o = &d->m.op;
@@ -150,7 +123,8 @@ static void ctl_prepare(ctl_data_t *d)
     static const double lin[3] = { -0.5, 0.0, 0.5 }, ang[2] = { -0.2, 0.2 };
     int i, j, uniform = 1;
     double sigma = d->par[P_controller_sigma];
-    prepare_trajectory(d);
+    ctl_path_prepare(&d->m.path, d->spar[S_trajectory_path], d->par + P_trajectory_offset,
+                     d->par + P_trajectory_amplitude, d->par + P_trajectory_omega, d->par + P_trajectory_phase);
     for (i = 0; i < 6; i++) { /* as nussbaum_observer_core.c */
         double T1 = d->par[P_observer_T1 + i];
         o->T1[i] = T1;
@@ -173,7 +147,7 @@ static void ctl_prepare(ctl_data_t *d)
     o->p0 = d->par[P_observer_p0];
     o->p_tau = d->par[P_observer_p_tau];
     o->substep = d->par[P_observer_substep];
-    memcpy(o->MinvB, CTL_MINVB, sizeof(o->MinvB));
+    memcpy(o->MinvB, CTL_MINVB_BY_MODEL[d->spar[S_observer_model]], sizeof(o->MinvB));
     o->share_W = d->bpar[PB_observer_share_W];
     p->kind = 0; /* as filtered_backstepping_core.h, law 0 */
     for (i = 0; i < 6; i++) {
@@ -195,7 +169,7 @@ static void ctl_prepare(ctl_data_t *d)
     p->Gamma2 = d->par[P_controller_Gamma2];
     p->beta2 = d->par[P_controller_beta2];
     p->substep = d->par[P_controller_substep];
-    p->ff = 1.0; /* D8 */
+    p->ff = CTL_FF_SIGN_VALUES[d->spar[S_controller_ff_sign]]; /* D8: +1 corrected (default), -1 paper */
     p->b1 = d->par[P_controller_b1];
     p->b2 = d->par[P_controller_b2];
     p->l1 = d->par[P_controller_l1];
@@ -209,7 +183,7 @@ static void ctl_prepare(ctl_data_t *d)
         }
         p->mu2_scaled[j] = s * p->inv_s2;
     }
-    memcpy(p->BpM, CTL_BPM, sizeof(p->BpM));
+    memcpy(p->BpM, CTL_BPM_BY_MODEL[d->spar[S_controller_model]], sizeof(p->BpM));
     d->m.ctl_state[UVN_CTL_LAST_COUNTED] = NAN;
 }
 
@@ -217,8 +191,7 @@ static void ctl_prepare(ctl_data_t *d)
 static int upstream(ctl_data_t *d, double t, char *err, size_t n)
 {
     int i;
-    uvn_trajectory_evaluate(d->m.offset, d->m.amp, d->m.omega, d->m.phase, d->m.amp_omega, (int)d->m.n_terms, t,
-                            d->out + OUT_TRJ);
+    ctl_path_evaluate(&d->m.path, t, d->out + OUT_TRJ);
     for (i = 0; i < 6; i++) d->m.obs_in[i] = d->in[i];
     if (uvn_observer_evaluate(&d->m.op, d->m.obs_state, d->m.obs_in, d->out + OUT_OBS) != UVN_OK)
         return ctl_pitch_error(d->in, err, n);

@@ -3,7 +3,16 @@
  * proposed region tracking controller (CTL_LAW 0, paper (25)-(29), (35)-(38), (51)) and the
  * observer-based backstepping controller (CTL_LAW 1, (54)-(55)), in the kernel uvn_controller_*
  * of controllers/native (the one controllers/filtered_backstepping.py runs). B^+ M (D1) is the
- * vehicle file's, fixed when the FMU is built (ctl_vars.h). Included by the law's .c file.
+ * vehicle file's for the choice of `model`, fixed when the FMU is built (ctl_vars.h). Included by
+ * the law's .c file.
+ *
+ * CTL_NOISE_AWARE (noise_aware_controller_core.c): the variant of
+ * controllers/noise_aware_region_controller.py on law 0, unchanged: the kernel is fed the
+ * predicted pose p = x1_hat + tau v_hat, v_hat = x2_hat + T1 x1_hat, in place of eta_meas and
+ * v_hat - T1 p in place of x2_hat (pose_source = 'observer'), and runs the barrier on the internal
+ * band rho_0 - delta, rho_inf - delta, eps1 (rho_inf - delta) / rho_inf (delta = noise_margin).
+ * The outputs are the kernel's on those inputs, as the slave's, whose kernels read the same
+ * substituted buffers.
  */
 #include <math.h>
 
@@ -20,9 +29,43 @@ typedef struct {
 
 #define FB_GUARD 1e-9 /* relative floor of rho - z in the denominators (spec 6.4) */
 
+#ifdef CTL_NOISE_AWARE
+#define NA_POSE_OBSERVER 0 /* choice index of 'observer' in STRING_RULES["pose_source"] */
+
+/* The variant's own checks, in the slave's order (before those of the paper's law). */
+static int noise_aware_check(const ctl_data_t *d, char *err, size_t n)
+{
+    const double tau = d->par[P_prediction];
+    int i;
+    if (!(tau >= 0.0 && isfinite(tau))) {
+        snprintf(err, n, "parameter 'prediction' = %.17g s must be >= 0", tau);
+        return -1;
+    }
+    if (tau > 0.0 && d->spar[S_pose_source] != NA_POSE_OBSERVER) {
+        snprintf(err, n, "'prediction' = %.17g s needs pose_source = 'observer' (it uses the observer's velocity)",
+                 tau);
+        return -1;
+    }
+    for (i = 0; i < 6; i++) {
+        const double delta = d->par[P_noise_margin + i], ri = d->par[P_rho_inf + i];
+        if (!(0.0 <= delta && delta < ri)) {
+            snprintf(err, n,
+                     "DOF %d: need 0 <= noise_margin < rho_inf (the internal band rho_inf - noise_margin must stay "
+                     "positive), got noise_margin = %.17g, rho_inf = %.17g",
+                     i + 1, delta, ri);
+            return -1;
+        }
+    }
+    return 0;
+}
+#endif
+
 static int ctl_check(const ctl_data_t *d, char *err, size_t n)
 {
     int i;
+#ifdef CTL_NOISE_AWARE
+    if (noise_aware_check(d, err, n)) return -1;
+#endif
     if (ctl_require_range(d, "T1", P_T1, 6, 0.0, NAN, 0, 0, "T1 is a positive-definite diagonal matrix, paper (3)", err,
                           n) ||
         ctl_require_range(d, "theta", P_theta, 1, 0.0, NAN, 0, 0, "command filter time constant, paper (27)", err, n) ||
@@ -108,7 +151,7 @@ static void ctl_prepare(ctl_data_t *d)
     p->Gamma2 = d->par[P_Gamma2];
     p->beta2 = d->par[P_beta2];
     p->substep = d->par[P_substep];
-    p->ff = 1.0; /* D8, the corrected sign */
+    p->ff = CTL_FF_SIGN_VALUES[d->spar[S_ff_sign]]; /* D8: +1 corrected (default), -1 paper */
     p->b1 = d->par[P_b1];
     p->b2 = d->par[P_b2];
 #if CTL_LAW == 0
@@ -129,14 +172,52 @@ static void ctl_prepare(ctl_data_t *d)
         }
         p->mu2_scaled[j] = s * p->inv_s2;
     }
-    memcpy(p->BpM, CTL_BPM, sizeof(p->BpM));
+    memcpy(p->BpM, CTL_BPM_BY_MODEL[d->spar[S_model]], sizeof(p->BpM));
     d->m.state[UVN_CTL_LAST_COUNTED] = NAN; /* no communication point counted yet */
+#ifdef CTL_NOISE_AWARE
+    uniform = 1; /* the internal band b(t) - delta; the parameters keep the promised band */
+    for (i = 0; i < 6; i++) {
+        const double delta = d->par[P_noise_margin + i], ri = d->par[P_rho_inf + i];
+        p->rho_0[i] = d->par[P_rho_0 + i] - delta;
+        p->rho_inf[i] = ri - delta;
+        p->eps1[i] = d->par[P_eps1 + i] * (ri - delta) / ri;
+        if (p->eps1[i] != p->eps1[0] || p->rho_0[i] != p->rho_0[0] || p->rho_inf[i] != p->rho_inf[0] ||
+            p->mu_rho[i] != p->mu_rho[0])
+            uniform = 0;
+    }
+    p->uniform_band = uniform;
+#endif
+}
+
+/* The inputs the kernel reads: d->in, or for the variant with pose_source = 'observer' the
+ * predicted pose substituted into a copy in buf (the slave's substitute_pose, same operations). */
+static const double *fb_kernel_inputs(const ctl_data_t *d, double *buf)
+{
+#ifdef CTL_NOISE_AWARE
+    if (d->spar[S_pose_source] == NA_POSE_OBSERVER) {
+        const double tau = d->par[P_prediction];
+        int i;
+        memcpy(buf, d->in, UVN_CTL_IN_SIZE * sizeof(double));
+        for (i = 0; i < 6; i++) {
+            const double T1 = d->par[P_T1 + i], x1 = d->in[6 + i];
+            const double v_hat = d->in[12 + i] + T1 * x1; /* eta_dot_hat (spec 6.5) */
+            const double pose = x1 + tau * v_hat;
+            buf[i] = pose;                   /* eta_meas <- p */
+            buf[12 + i] = v_hat - T1 * pose; /* x2_hat <- v_hat - T1 p */
+        }
+        return buf;
+    }
+#endif
+    (void)buf;
+    return d->in;
 }
 
 static int ctl_start(ctl_data_t *d, double t, char *err, size_t n)
 {
+    double buf[UVN_CTL_IN_SIZE];
+    const double *in = fb_kernel_inputs(d, buf);
     if (ctl_require_finite_inputs(d, 0, UVN_CTL_IN_SIZE, err, n)) return -1;
-    if (uvn_controller_initialize(&d->m.p, d->m.state, d->in, t) != UVN_OK) {
+    if (uvn_controller_initialize(&d->m.p, d->m.state, in, t) != UVN_OK) {
         snprintf(err, n, "the filter state x2c(0) = alpha_c(0) is not finite at t = %.17g s", t);
         return -1;
     }
@@ -145,8 +226,10 @@ static int ctl_start(ctl_data_t *d, double t, char *err, size_t n)
 
 static int ctl_evaluate(ctl_data_t *d, double t, char *err, size_t n)
 {
-    int status = uvn_controller_evaluate(&d->m.p, d->m.state, d->in, d->out, t);
-    if (status == UVN_EPITCH) return ctl_pitch_error(d->in, err, n);
+    double buf[UVN_CTL_IN_SIZE];
+    const double *in = fb_kernel_inputs(d, buf);
+    int status = uvn_controller_evaluate(&d->m.p, d->m.state, in, d->out, t);
+    if (status == UVN_EPITCH) return ctl_pitch_error(in, err, n);
     if (status != UVN_OK) {
         snprintf(err, n, "u is not finite at t = %.17g s (arithmetic overflow: the loop has diverged)", t);
         return -1;
@@ -156,7 +239,8 @@ static int ctl_evaluate(ctl_data_t *d, double t, char *err, size_t n)
 
 static int ctl_advance(ctl_data_t *d, double t, double h, char *err, size_t n)
 {
-    if (uvn_controller_advance(&d->m.p, d->m.state, d->in, t, h) != UVN_OK) {
+    double buf[UVN_CTL_IN_SIZE];
+    if (uvn_controller_advance(&d->m.p, d->m.state, fb_kernel_inputs(d, buf), t, h) != UVN_OK) {
         snprintf(err, n, "controller state overflowed over [%.17g, %.17g] s (the loop has diverged)", t, t + h);
         return -1;
     }

@@ -33,7 +33,7 @@ static void ctl_prepare(ctl_data_t *d)
         d->m.p.L2[i] = d->par[P_L2 + i];
     }
     d->m.p.substep = d->par[P_substep];
-    memcpy(d->m.p.MinvB, CTL_MINVB, sizeof(d->m.p.MinvB));
+    memcpy(d->m.p.MinvB, CTL_MINVB_BY_MODEL[d->spar[S_model]], sizeof(d->m.p.MinvB));
 }
 
 static int ctl_start(ctl_data_t *d, double t, char *err, size_t n)

@@ -69,7 +69,7 @@ static void ctl_prepare(ctl_data_t *d)
     p->p0 = d->par[P_p0];
     p->p_tau = d->par[P_p_tau];
     p->substep = d->par[P_substep];
-    memcpy(p->MinvB, CTL_MINVB, sizeof(p->MinvB));
+    memcpy(p->MinvB, CTL_MINVB_BY_MODEL[d->spar[S_model]], sizeof(p->MinvB));
     p->share_W = d->bpar[PB_share_W];
 }
 
