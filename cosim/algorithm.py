@@ -206,7 +206,9 @@ class FixedStepAlgorithm:
     # -- the transfer plan, computed once ------------------------------------------------
     def _build_plan(self) -> None:
         """Per point: for each slave in order, the transfers before its evaluation; the transfers
-        after all evaluations; the delayed connections. ``_first`` at t_0, ``_rest`` after."""
+        after all evaluations; the delayed connections. ``_first`` at t_0, ``_rest`` after. A
+        transfer is (source slave, source port, target slave, target port, element slice or None);
+        :meth:`_bind_plan` turns them into the calls (or direct copies) a run makes."""
         position = {n: i for i, n in enumerate(self.order_names)}
         lagged = lagged_slaves(self.system)
         jacobi = self.exchange == "jacobi"
@@ -224,16 +226,43 @@ class FixedStepAlgorithm:
                 self._delayed.append((src.get_output, c.source.port, dst.set_input, c.target.port, elem, ring,
                                       c.delay))
                 continue
-            transfer = (src.get_output, c.source.port, dst.set_input, c.target.port, elem)
+            transfer = (src, c.source.port, dst, c.target.port, elem)
             before = position[c.source.slave] < position[c.target.slave] and c.target.slave not in lagged
             (pre_first[position[c.target.slave]] if before else post_first).append(transfer)
             (pre_rest[position[c.target.slave]] if before and not jacobi else post_rest).append(transfer)
-        self.pre, self.post = pre_rest, post_rest
-        self._plan_first = ([(i, s.update_outputs, tuple(pre_first[i])) for i, s in enumerate(self.order)],
-                            tuple(post_first))
-        self._plan_rest = ([(i, s.update_outputs, tuple(pre_rest[i])) for i, s in enumerate(self.order)],
-                           tuple(post_rest))
-        if self._plan_rest == self._plan_first:
+        self._plan_spec = ((pre_first, post_first), (pre_rest, post_rest))
+        self._bind_plan()
+
+    def _bind_plan(self) -> None:
+        """The plan of :meth:`_build_plan` as the loop runs it, bound to the slaves as they are now.
+
+        Called again once the slaves are set up (``setup`` may replace a slave's port arrays).
+        Each transfer is a direct copy ``buffer[...] = store[port]`` when the target offers its
+        input's array (``Slave.input_buffer``) and the source its outputs (``Slave.output_store``),
+        else the calls ``put(dst_port, get(src_port))``, with the array's or the mapping's own
+        method where only one side offers it: the same values, fewer Python calls per step."""
+        stores = {name: slave.output_store() for name, slave in self.system.slaves.items()}
+
+        def split(transfers) -> tuple[tuple, tuple]:
+            direct, calls = [], []
+            for src, src_port, dst, dst_port, elem in transfers:
+                store = stores[src.name]
+                buffer = dst.input_buffer(dst_port)
+                if buffer is not None and store is not None:
+                    direct.append((buffer, store, src_port, elem))
+                    continue
+                get = store.__getitem__ if store is not None else src.get_output
+                if buffer is not None:
+                    calls.append((get, src_port, buffer.__setitem__, Ellipsis, elem))
+                else:
+                    calls.append((get, src_port, dst.set_input, dst_port, elem))
+            return tuple(direct), tuple(calls)
+
+        plans = []
+        for pre, post in self._plan_spec:
+            plans.append(([(i, s.update_outputs, *split(pre[i])) for i, s in enumerate(self.order)], split(post)))
+        self._plan_first, self._plan_rest = plans
+        if self._plan_spec[0] == self._plan_spec[1]:
             self._plan_rest = self._plan_first
 
     # -- running -------------------------------------------------------------------------
@@ -259,6 +288,7 @@ class FixedStepAlgorithm:
             try:
                 self._start_observers(announced, started_observers)  # first: a failing setup still leaves its record
                 self._set_up_slaves(set_up)
+                self._bind_plan()  # set up: the port arrays the direct copies use are final
                 self._start_hooks(announced, started_hooks)
                 loop = self._loop_timed if timed else self._loop
                 loop(n_steps, befores, afters, progress)
@@ -386,28 +416,34 @@ class FixedStepAlgorithm:
     def _evaluate(self, k: int, t: float, slave_ns=None) -> None:
         """Steps 2-4 of the module docstring at t_k."""
         order = self.order
-        evaluate_plan, post = self._plan_rest if k else self._plan_first
+        evaluate_plan, (post_direct, post_calls) = self._plan_rest if k else self._plan_first
         i = -1
         try:
             if self._delayed:
                 self._delayed_in(k)
             if slave_ns is None:
-                for i, update, pre in evaluate_plan:
-                    for get, src_port, put, dst_port, elem in pre:
+                for i, update, direct, calls in evaluate_plan:
+                    for buffer, store, src_port, elem in direct:
+                        buffer[...] = store[src_port] if elem is None else store[src_port][elem]
+                    for get, src_port, put, dst_port, elem in calls:
                         value = get(src_port)
                         put(dst_port, value if elem is None else value[elem])
                     update(t)
             else:
                 clock = time.perf_counter_ns
-                for i, update, pre in evaluate_plan:
+                for i, update, direct, calls in evaluate_plan:
                     t0 = clock()
-                    for get, src_port, put, dst_port, elem in pre:
+                    for buffer, store, src_port, elem in direct:
+                        buffer[...] = store[src_port] if elem is None else store[src_port][elem]
+                    for get, src_port, put, dst_port, elem in calls:
                         value = get(src_port)
                         put(dst_port, value if elem is None else value[elem])
                     update(t)
                     slave_ns[i] += clock() - t0
             i = -1
-            for get, src_port, put, dst_port, elem in post:
+            for buffer, store, src_port, elem in post_direct:
+                buffer[...] = store[src_port] if elem is None else store[src_port][elem]
+            for get, src_port, put, dst_port, elem in post_calls:
                 value = get(src_port)
                 put(dst_port, value if elem is None else value[elem])
             if self._delayed:

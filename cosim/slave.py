@@ -132,6 +132,19 @@ class Slave:
         """The value computed by the last ``update_outputs`` (do not modify it)."""
         raise NotImplementedError
 
+    # -- optional shortcuts of the exchange (the master asks once per run, after setup) ----
+    def input_buffer(self, name: str) -> np.ndarray | None:
+        """The array that holds input ``name``, if writing a value into it in place (``buffer[...] =
+        value``) does all that ``set_input(name, value)`` does; the master then copies there without
+        a call. It must stay the input's array until ``terminate``. None (default): call ``set_input``."""
+        return None
+
+    def output_store(self) -> Mapping[str, np.ndarray] | None:
+        """A mapping, output name -> its value, that the master may read in place of calling
+        ``get_output`` (looked up at every read, so that its values may be replaced by new arrays).
+        None (default): call ``get_output``."""
+        return None
+
     def do_step(self, t: float, h: float) -> None:
         raise NotImplementedError
 
@@ -161,7 +174,8 @@ class PythonSlave(Slave):
 
     ``self.inp[name]`` and ``self.out[name]`` are float64 arrays of the port's size that live
     as long as the slave (the master copies into and out of them; write outputs in place or
-    assign a new array of the right size). ``self.p[name]`` holds parameter values: floats
+    assign a new array of the right size; ``setup`` may still replace an input's array, e.g. by a
+    view of one buffer, after which the master writes into it directly: :meth:`input_buffer`). ``self.p[name]`` holds parameter values: floats
     (or float arrays for size > 1), ints, bools or strings as declared.
 
     ``FEEDTHROUGH`` maps an output to the inputs it reads at the same instant. When a subclass
@@ -252,6 +266,14 @@ class PythonSlave(Slave):
 
     def get_output(self, name: str) -> np.ndarray:
         return self.out[name]
+
+    def input_buffer(self, name: str) -> np.ndarray | None:
+        """``self.inp[name]``, unless a subclass's ``set_input`` does more than store the value."""
+        return self.inp[name] if type(self).set_input is PythonSlave.set_input else None
+
+    def output_store(self) -> Mapping[str, np.ndarray] | None:
+        """``self.out``, unless a subclass overrides ``get_output``."""
+        return self.out if type(self).get_output is PythonSlave.get_output else None
 
     def do_step(self, t: float, h: float) -> None:
         self.advance(t, h)

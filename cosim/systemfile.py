@@ -535,6 +535,7 @@ def _make_slave(name: str, spec: dict, base_dir: Path, errors: _Errors) -> Slave
 #: The modules ``load_system`` may import: None = any (a program that calls it chose to run the
 #: file), else the ``--allow-module`` names besides the installed packages.
 _ALLOWED_MODULES: contextvars.ContextVar = contextvars.ContextVar("allowed_modules", default=None)
+_INSTALLED_PACKAGES: contextvars.ContextVar = contextvars.ContextVar("installed_packages", default=None)  # per load
 
 
 def user_config_path() -> Path:
@@ -563,9 +564,18 @@ def configured_allowed_modules() -> list[str]:
 
 
 def installed_packages() -> set[str]:
-    """Top-level names of the installed distributions' packages (uvcosim's own included)."""
+    """Top-level names of the installed distributions' packages (uvcosim's own included).
+
+    Read once per :func:`load_system` (it scans every distribution's file list: about 0.15 s),
+    not once per ``python =`` slave of the file."""
+    cache = _INSTALLED_PACKAGES.get()
+    if cache is not None and "names" in cache:
+        return cache["names"]
     import importlib.metadata
-    return set(importlib.metadata.packages_distributions())
+    names = set(importlib.metadata.packages_distributions())
+    if cache is not None:
+        cache["names"] = names
+    return names
 
 
 def module_allowed(module_name: str, allowed: Sequence[str] | None) -> bool:
@@ -631,9 +641,11 @@ def load_system(path: str | Path, overrides=None, stop_time: float | None = None
     line, before importing anything of theirs.
     """
     token = _ALLOWED_MODULES.set(None if allow_modules is None else list(allow_modules))
+    cache = _INSTALLED_PACKAGES.set({})
     try:
         return _load_system(path, overrides, stop_time, step, exchange)
     finally:
+        _INSTALLED_PACKAGES.reset(cache)
         _ALLOWED_MODULES.reset(token)
 
 

@@ -42,15 +42,22 @@ with and without it).
 """
 from __future__ import annotations
 
+import ctypes
 import math
 import warnings
 
 import numpy as np
 
-from cosim.slave import Input, Output, Parameter, PythonSlave
+from controllers import native_library
+from controllers.backends import KernelSlave, backend_parameter, choose_kernel
+from cosim.slave import Input, Output, Parameter
 
 AXES = ("x", "y", "z", "phi", "theta", "psi")
 KINDS = ("true_error", "thrust", "state_bound", "non_finite")
+# the order in which the kinds flagged at one point are counted and first recorded (metadata "first")
+FLAG_ORDER = ("non_finite", "true_error", "thrust", "state_bound")
+BIT = {kind: 1 << k for k, kind in enumerate(KINDS)}  # the C kernel's mask (uvcosim_monitor.c)
+STATE_INPUTS = (("xi_1", "xi_max"), ("xi_2", "xi_max"), ("W_hat_norm", "adaptation_max"), ("Xi_hat", "adaptation_max"))
 
 
 def _default_thrust_max() -> float:
@@ -58,9 +65,13 @@ def _default_thrust_max() -> float:
     return float(load_vehicle()["thrust_max_N"])
 
 
-class RunMonitor(PythonSlave):
+class RunMonitor(KernelSlave):
     """Live flags of a run: true error outside the band, thrust over the rating, observer and
-    adaptation states past their bounds, non-finite values (module docstring)."""
+    adaptation states past their bounds, non-finite values (module docstring).
+
+    The checks run in a kernel (:mod:`controllers.backends`, parameter ``backend``): the Python
+    reference code or its C twin (``controllers/native/uvcosim_monitor.c``), which count the
+    same points; the first occurrence of each kind is described in Python on both."""
 
     INPUTS = [Input("eta", 6, "m, rad", "true pose (the plant's eta)"),
               Input("x_d", 6, "m, rad", "desired pose"),
@@ -79,7 +90,8 @@ class RunMonitor(PythonSlave):
                   Parameter("mu_rho", 0.1, 6, "1/s", "band decay rate (51); the controller's mu_rho (paper 0.1)"),
                   Parameter("thrust_max", 0.0, unit="N", description="thruster rating; 0 (default): the plant FMU's default from the vehicle file"),
                   Parameter("xi_max", 20.0, description="bound on |xi_1|, |xi_2| (module docstring)"),
-                  Parameter("adaptation_max", 10.0, unit="m/s^2", description="bound on W_hat_norm and |Xi_hat| (module docstring)")]
+                  Parameter("adaptation_max", 10.0, unit="m/s^2", description="bound on W_hat_norm and |Xi_hat| (module docstring)"),
+                  backend_parameter()]
     FEEDTHROUGH = {name: ["eta", "x_d", "u", "xi_1", "xi_2", "W_hat_norm", "Xi_hat"]
                    for name in ("true_error_outside", "thrust_over_rating", "states_over_bound", "non_finite",
                                 "worst_ratio")}
@@ -97,92 +109,211 @@ class RunMonitor(PythonSlave):
         for name in ("xi_max", "adaptation_max"):
             if not p[name] > 0:
                 raise ValueError(f"{self.name}: parameter {name} = {p[name]!r} must be > 0")
-        self.counts = dict.fromkeys(KINDS, 0)
         self.first: dict[str, dict] = {}
-        self.worst = {"ratio": 0.0, "time": None, "axis": None}
-        self._last_t = None
         self._b_axes = [(float(a - r), float(m), float(r)) for a, r, m in zip(self._rho_0, self._rho_inf, self._mu)]
         self._uniform = all(b == self._b_axes[0] for b in self._b_axes)
-        self._b_a, self._b_mu, self._b_inf = self._b_axes[0]
+        self._kernel = choose_kernel(self, MonitorPythonKernel, MonitorCKernel)
+        self._kernel.initialize(start_time)
 
-    def _flag(self, kind: str, t: float, detail: dict, text: str) -> None:
-        self.counts[kind] += 1
-        if kind not in self.first:
-            self.first[kind] = {"time": t, **detail}
-            # warn_explicit: the message alone (no source line), shown even if an earlier run warned the same
-            warnings.warn_explicit(f"{self.name}: {text} at t = {t:.9g} s (first of its kind; counted in the "
-                                   f"metadata fmus.{self.name}.counts.{kind})", RuntimeWarning,
-                                   filename=f"uvcosim {self.name}", lineno=0, module="study.monitor")
+    # the live record of both kernels (read by metadata and tests)
+    @property
+    def counts(self) -> dict[str, int]:
+        return self._kernel.counts()
 
-    def evaluate(self, t):
-        """The checks at t (scalar arithmetic on lists: this runs at every step of a 1 ms loop)."""
-        if t == self._last_t:  # evaluated again at the same point: count it once
-            self._write_outputs()
-            return
-        self._last_t = t
-        inp = self.inp
-        eta, x_d, u = inp["eta"].tolist(), inp["x_d"].tolist(), inp["u"].tolist()
-        states = [("xi_1", inp["xi_1"].tolist(), self.p["xi_max"]), ("xi_2", inp["xi_2"].tolist(), self.p["xi_max"]),
-                  ("W_hat_norm", inp["W_hat_norm"].tolist(), self.p["adaptation_max"]),
-                  ("Xi_hat", inp["Xi_hat"].tolist(), self.p["adaptation_max"])]
-        total = sum(eta) + sum(x_d) + sum(u) + sum(sum(v) for _, v, _ in states)
-        if not math.isfinite(total):  # a NaN or inf somewhere (or an overflowing sum): find it
-            for name in ("eta", "x_d", "u", "xi_1", "xi_2", "W_hat_norm", "Xi_hat"):
-                bad = [k for k, v in enumerate(inp[name].tolist()) if not math.isfinite(v)]
-                if bad:
-                    self._flag("non_finite", t, {"input": f"{name}[{bad[0] + 1}]", "value": float(inp[name][bad[0]])},
-                               f"non-finite value {name}[{bad[0] + 1}] = {inp[name][bad[0]]}")
-                    break
+    @property
+    def worst(self) -> dict:
+        return self._kernel.worst()
+
+    def band(self, t: float) -> tuple[float, ...]:
+        """b(t) of eq. (51) per axis, as the kernels compute it (the paper's band: one value six times)."""
         if self._uniform:
-            b0 = (self._b_a * math.exp(-self._b_mu * t) + self._b_inf,) * 6
-        else:
-            b0 = tuple(a * math.exp(-m * t) + r for a, m, r in self._b_axes)
-        worst, axis = -1.0, 0
-        for i in range(6):
-            r = abs(eta[i] - x_d[i]) / b0[i]
-            if r > worst:
-                worst, axis = r, i
-        if math.isfinite(worst):
-            if worst > self.worst["ratio"]:
-                self.worst = {"ratio": worst, "time": t, "axis": AXES[axis]}
-            if worst >= 1.0:
-                e = abs(eta[axis] - x_d[axis])
-                self._flag("true_error", t, {"axis": AXES[axis], "abs_error": e, "bound": b0[axis]},
-                           f"true error outside the band on axis {AXES[axis]}: |eta - x_d| = {e:.4g} >= b(t) = "
-                           f"{b0[axis]:.4g}")
-        umax = max(map(abs, u))
-        if umax > self._thrust_max:
-            j = [abs(x) for x in u].index(umax)
-            self._flag("thrust", t, {"thruster": j + 1, "value": u[j], "thrust_max": self._thrust_max},
-                       f"commanded thrust u[{j + 1}] = {u[j]:.4g} N above the rating thrust_max = {self._thrust_max:g} N")
-        for name, values, bound in states:
+            a, mu, r = self._b_axes[0]
+            return (a * math.exp(-mu * t) + r,) * 6
+        return tuple(a * math.exp(-m * t) + r for a, m, r in self._b_axes)
+
+    def record_first(self, mask: int, t: float) -> None:
+        """The first occurrence of each kind in ``mask`` (flagged at t) not seen before: its detail in
+        the metadata and one RuntimeWarning naming the axis or channel, the time and the value."""
+        inp = self.inp
+        for kind in FLAG_ORDER:
+            if mask & BIT[kind] and kind not in self.first:
+                detail, text = getattr(self, f"_describe_{kind}")(inp, t)
+                self.first[kind] = {"time": t, **detail}
+                # warn_explicit: the message alone (no source line), shown even if an earlier run warned the same
+                warnings.warn_explicit(f"{self.name}: {text} at t = {t:.9g} s (first of its kind; counted in the "
+                                       f"metadata fmus.{self.name}.counts.{kind})", RuntimeWarning,
+                                       filename=f"uvcosim {self.name}", lineno=0, module="study.monitor")
+
+    def _describe_non_finite(self, inp, t):
+        for name in ("eta", "x_d", "u", "xi_1", "xi_2", "W_hat_norm", "Xi_hat"):
+            bad = [k for k, v in enumerate(inp[name].tolist()) if not math.isfinite(v)]
+            if bad:
+                return ({"input": f"{name}[{bad[0] + 1}]", "value": float(inp[name][bad[0]])},
+                        f"non-finite value {name}[{bad[0] + 1}] = {inp[name][bad[0]]}")
+        raise AssertionError("non_finite flagged without a non-finite input")
+
+    def _describe_true_error(self, inp, t):
+        eta, x_d = inp["eta"].tolist(), inp["x_d"].tolist()
+        b0 = self.band(t)
+        _, axis = worst_axis(eta, x_d, b0)
+        e = abs(eta[axis] - x_d[axis])
+        return ({"axis": AXES[axis], "abs_error": e, "bound": b0[axis]},
+                f"true error outside the band on axis {AXES[axis]}: |eta - x_d| = {e:.4g} >= b(t) = {b0[axis]:.4g}")
+
+    def _describe_thrust(self, inp, t):
+        u = inp["u"].tolist()
+        j = [abs(x) for x in u].index(max(map(abs, u)))
+        return ({"thruster": j + 1, "value": u[j], "thrust_max": self._thrust_max},
+                f"commanded thrust u[{j + 1}] = {u[j]:.4g} N above the rating thrust_max = {self._thrust_max:g} N")
+
+    def _describe_state_bound(self, inp, t):
+        for name, bound_name in STATE_INPUTS:
+            values, bound = inp[name].tolist(), self.p[bound_name]
             big = max(map(abs, values))
             if big > bound:
                 k = [abs(x) for x in values].index(big)
                 label = f"{name}[{AXES[k]}]" if len(values) == 6 else name
-                self._flag("state_bound", t, {"state": label, "value": values[k], "bound": bound},
-                           f"state {label} = {values[k]:.4g} past its documented bound {bound:g}")
-                break  # one count per communication point
-        self._write_outputs()
-
-    def _write_outputs(self):
-        out = self.out
-        out["true_error_outside"][0] = self.counts["true_error"]
-        out["thrust_over_rating"][0] = self.counts["thrust"]
-        out["states_over_bound"][0] = self.counts["state_bound"]
-        out["non_finite"][0] = self.counts["non_finite"]
-        out["worst_ratio"][0] = self.worst["ratio"]
-
-    def advance(self, t, h):
-        pass
+                return ({"state": label, "value": values[k], "bound": bound},
+                        f"state {label} = {values[k]:.4g} past its documented bound {bound:g}")
+        raise AssertionError("state_bound flagged without a state past its bound")
 
     def metadata(self) -> dict:
         """Counts and first occurrences of every kind, and the bounds used (recorded in .meta.json)."""
-        counts = getattr(self, "counts", None)
-        return {"counts": dict(counts) if counts is not None else None,
+        set_up = self._kernel.backend is not None
+        return {"counts": self.counts if set_up else None,
                 "first": dict(getattr(self, "first", {})),
-                "worst_true_ratio": dict(getattr(self, "worst", {})),
+                "worst_true_ratio": self.worst if set_up else {},
                 "bounds": {"thrust_max_N": getattr(self, "_thrust_max", None), "xi_max": self.p["xi_max"],
                            "adaptation_max": self.p["adaptation_max"],
                            "band": {k: [float(x) for x in np.broadcast_to(np.asarray(self.p[k], dtype=float), (6,))]
                                     for k in ("rho_0", "rho_inf", "mu_rho")}}}
+
+
+def worst_axis(eta: list, x_d: list, b0) -> tuple[float, int]:
+    """(max_i |eta_i - x_d,i| / b_i, its first axis); a NaN ratio never wins; (-1, 0) if all are NaN."""
+    worst, axis = -1.0, 0
+    for i in range(6):
+        r = abs(eta[i] - x_d[i]) / b0[i]
+        if r > worst:
+            worst, axis = r, i
+    return worst, axis
+
+
+class MonitorPythonKernel:
+    """The reference code of the checks (module docstring), scalar arithmetic on lists: it runs at
+    every step of a 1 ms loop."""
+
+    backend = "python"
+    library_path = None
+
+    def __init__(self, slave: RunMonitor):
+        self.slave = slave
+
+    def initialize(self, t):
+        self._counts = dict.fromkeys(KINDS, 0)
+        self._worst = {"ratio": 0.0, "time": None, "axis": None}
+        self._last_t = None
+
+    def counts(self) -> dict[str, int]:
+        return dict(self._counts)
+
+    def worst(self) -> dict:
+        return dict(self._worst)
+
+    def evaluate(self, t):
+        slave = self.slave
+        if t != self._last_t:  # evaluated again at the same point: counted once
+            self._last_t = t
+            mask = self._check(slave, t)
+            for kind in FLAG_ORDER:
+                if mask & BIT[kind]:
+                    self._counts[kind] += 1
+            if mask:
+                slave.record_first(mask, t)
+        out, counts = slave.out, self._counts
+        out["true_error_outside"][0] = counts["true_error"]
+        out["thrust_over_rating"][0] = counts["thrust"]
+        out["states_over_bound"][0] = counts["state_bound"]
+        out["non_finite"][0] = counts["non_finite"]
+        out["worst_ratio"][0] = self._worst["ratio"]
+
+    def _check(self, slave, t) -> int:
+        """The kinds flagged at t (bits of :data:`BIT`); keeps the worst true ratio."""
+        inp, p = slave.inp, slave.p
+        eta, x_d, u = inp["eta"].tolist(), inp["x_d"].tolist(), inp["u"].tolist()
+        states = [(inp[name].tolist(), p[bound]) for name, bound in STATE_INPUTS]
+        mask = 0
+        total = sum(eta) + sum(x_d) + sum(u) + sum(sum(v) for v, _ in states)
+        if not math.isfinite(total):  # a NaN or inf somewhere (or an overflowing sum): look for it
+            if not all(math.isfinite(v) for name in inp for v in inp[name].tolist()):
+                mask |= BIT["non_finite"]
+        worst, axis = worst_axis(eta, x_d, slave.band(t))
+        if math.isfinite(worst):
+            if worst > self._worst["ratio"]:
+                self._worst = {"ratio": worst, "time": t, "axis": AXES[axis]}
+            if worst >= 1.0:
+                mask |= BIT["true_error"]
+        if max(map(abs, u)) > slave._thrust_max:
+            mask |= BIT["thrust"]
+        if any(max(map(abs, values)) > bound for values, bound in states):
+            mask |= BIT["state_bound"]
+        return mask
+
+    def advance(self, t, h):
+        pass
+
+class MonitorCKernel:
+    """The checks in C (``uvm_monitor_evaluate`` of ``controllers/native/uvcosim_monitor.c``): the
+    same counts and worst ratio as :class:`MonitorPythonKernel`, in one call per step; Python only
+    describes the first occurrence of each kind (:meth:`RunMonitor.record_first`)."""
+
+    backend = "c"
+    PARAMS, STATE = 21, 9  # doubles, as uvm_monitor_params_size() and uvm_monitor_state_size() say
+
+    def __init__(self, slave: RunMonitor, library: native_library.NativeLibrary):
+        self.slave = slave
+        self.library_path = library.path
+        lib = library.lib
+        try:
+            version, params, state = lib.uvm_abi_version(), lib.uvm_monitor_params_size(), lib.uvm_monitor_state_size()
+        except AttributeError as exc:  # a library built without uvcosim_monitor.c
+            raise ValueError(f"{slave.name}: the C kernel {library.path.name} has no run monitor ({exc})") from None
+        if (version, params, state) != (1, self.PARAMS, self.STATE):
+            raise ValueError(f"{slave.name}: the run monitor's C kernel has ABI {version} with {params} parameters and "
+                             f"{state} states; study/monitor.py expects ABI 1, {self.PARAMS} and {self.STATE}")
+        vp = ctypes.c_void_p
+        functions = []
+        for name, argtypes in (("uvm_monitor_initialize", [vp, vp, vp]),
+                               ("uvm_monitor_evaluate", [vp, vp, vp, vp, ctypes.c_double]),
+                               ("uvm_monitor_advance", [vp, vp, vp])):
+            fn = getattr(lib, name)
+            fn.argtypes, fn.restype = argtypes, ctypes.c_int
+            functions.append(fn)
+        values = [a for a, _, _ in slave._b_axes] + [m for _, m, _ in slave._b_axes] + [r for _, _, r in slave._b_axes]
+        values += [slave._thrust_max, float(slave.p["xi_max"]), float(slave.p["adaptation_max"])]
+        params = (ctypes.c_double * self.PARAMS)(*values)
+        native_library.bind_kernel(self, slave, params, self.STATE, *functions)
+        self._evaluate = self._c_evaluate
+        self._record_first = slave.record_first
+        self._unseen = (1 << len(KINDS)) - 1  # kinds not flagged yet
+
+    def initialize(self, t):
+        self._c_initialize()
+
+    def counts(self) -> dict[str, int]:
+        return {kind: int(self._state[k]) for k, kind in enumerate(KINDS)}
+
+    def worst(self) -> dict:
+        axis = int(self._state[6])
+        return {"ratio": float(self._state[4]), "time": float(self._state[5]) if axis >= 0 else None,
+                "axis": AXES[axis] if axis >= 0 else None}
+
+    def evaluate(self, t):
+        mask = self._evaluate(t)
+        if mask & self._unseen:  # a kind flagged for the first time: described in Python
+            self._unseen &= ~mask
+            self._record_first(mask, t)
+
+    def advance(self, t, h):
+        pass
+

@@ -70,15 +70,22 @@ class StepDelay(PythonSlave):
         self._n = int(steps)
         self._ring = np.full((max(self._n, 1), int(self.p["size"])), float(self.p["initial"]))
         self._head = 0  # ring[head] is u(t_{k-N}) at step k
+        self._u, self._y = self.inp["u"], self.out["y"]  # the port arrays (they live as long as the slave)
 
-    def evaluate(self, t):
-        self.out["y"][:] = self.inp["u"] if self._n == 0 else self._ring[self._head]
+    # The slave protocol's calls themselves (no initialize, no evaluate/advance call in between): with
+    # N = 0, the shipped systems' setting, a pass-through costs one copy and two calls per step.
+    def update_outputs(self, t):
+        self._y[...] = self._u if self._n == 0 else self._ring[self._head]
+
+    def do_step(self, t, h):
+        if self._n:
+            self._ring[self._head] = self._u
+            self._head = (self._head + 1) % self._n
+
+    evaluate = update_outputs
 
     def advance(self, t, h):
-        if self._n == 0:
-            return
-        self._ring[self._head] = self.inp["u"]
-        self._head = (self._head + 1) % self._n
+        self.do_step(t, h)
 
 
 class ThrustSelector(PythonSlave):
@@ -95,9 +102,16 @@ class ThrustSelector(PythonSlave):
         if self.p["source"] not in SOURCES:
             raise ValueError(f"{self.name}: parameter 'source' = {self.p['source']!r}: expected one of {SOURCES}")
         self._port = self.p["source"]
+        self._chosen, self._u = self.inp[self._port], self.out["u"]  # the port arrays (they live as long as the slave)
 
-    def evaluate(self, t):
-        self.out["u"][:] = self.inp[self._port]
+    # the slave protocol's calls themselves: one copy per step, no call in between (as StepDelay's)
+    def update_outputs(self, t):
+        self._u[...] = self._chosen
+
+    def do_step(self, t, h):
+        pass
+
+    evaluate = update_outputs
 
     def advance(self, t, h):
         pass
