@@ -45,7 +45,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from cosim.observer import RunStart, run_start
-from cosim.slave import SimulationEnded, SlaveError
+from cosim.slave import SimulationEnded, SlaveError, input_buffer, output_store
 from cosim.system import Connection, ConfigurationError, System
 
 #: The exchange orders (``[simulation] exchange``, ``uvcosim run --exchange``).
@@ -241,13 +241,13 @@ class FixedStepAlgorithm:
         input's array (``Slave.input_buffer``) and the source its outputs (``Slave.output_store``),
         else the calls ``put(dst_port, get(src_port))``, with the array's or the mapping's own
         method where only one side offers it: the same values, fewer Python calls per step."""
-        stores = {name: slave.output_store() for name, slave in self.system.slaves.items()}
+        stores = {name: output_store(slave) for name, slave in self.system.slaves.items()}
 
         def split(transfers) -> tuple[tuple, tuple]:
             direct, calls = [], []
             for src, src_port, dst, dst_port, elem in transfers:
                 store = stores[src.name]
-                buffer = dst.input_buffer(dst_port)
+                buffer = input_buffer(dst, dst_port)
                 if buffer is not None and store is not None:
                     direct.append((buffer, store, src_port, elem))
                     continue

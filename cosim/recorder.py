@@ -74,6 +74,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from cosim.observer import RunStart
+from cosim.slave import output_store
 from cosim.system import ConfigurationError, System
 
 FORMATS = ("csv", "mat", "npy")  # npy: cosim.record_npy
@@ -97,7 +98,7 @@ class Column:
 
 @dataclass(frozen=True)
 class _Reader:
-    get_output: Any
+    slave: Any
     port: str
     first: int
     last: int
@@ -272,7 +273,7 @@ class Recorder:
         self._n = 0
         # time: shortest round-trip repr (readable "0.003"); values: '%.17g', exact and faster
         self._row_text = ",".join(["%r"] + ["%.17g"] * (width - 1)) + "\n"
-        self._readers = self._make_readers()
+        self._readers = None  # bound at the first observe, when the slaves are set up (_bind_readers)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if self.format == "csv":  # opened now in both bufferings: a file that cannot be written stops the run before it starts
             # unbuffered binary: each write is one os.write, so that the bytes on disk are known exactly
@@ -306,18 +307,32 @@ class Recorder:
                 element = slice(index, index + (j - i))
             else:
                 element = None
-            readers.append(_Reader(self.system.slaves[slave].get_output, port, 1 + i, 1 + j, element))
+            readers.append(_Reader(self.system.slaves[slave], port, 1 + i, 1 + j, element))
             i = j
         return readers
+
+    def _bind_readers(self) -> tuple:
+        """The readers as the loop uses them: (get, port, columns, element) with ``get`` the slave's
+        output mapping's own lookup where it offers one (``Slave.output_store``), else ``get_output``.
+        Bound at the first observe: the slaves are set up by then (observers start before setup)."""
+        bound = []
+        for r in self._make_readers():
+            store = output_store(r.slave)
+            bound.append((store.__getitem__ if store is not None else r.slave.get_output, r.port,
+                          slice(r.first, r.last), r.element))
+        return tuple(bound)
 
     def observe(self, k: int, t: float) -> None:
         if k % self.decimation:
             return
+        readers = self._readers
+        if readers is None:
+            readers = self._readers = self._bind_readers()
         row = self._buffer[self._n]
         row[0] = t
-        for r in self._readers:
-            value = r.get_output(r.port)
-            row[r.first:r.last] = value if r.element is None else value[r.element]
+        for get, port, columns, element in readers:
+            value = get(port)
+            row[columns] = value if element is None else value[element]
         self._n += 1
         if self._n == self._chunk_rows:
             self.flush()

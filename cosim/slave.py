@@ -152,6 +152,19 @@ class Slave:
         pass
 
 
+def output_store(slave) -> Mapping[str, np.ndarray] | None:
+    """``slave.output_store()``, None for an object that does not offer it (a slave-like object
+    outside the :class:`Slave` hierarchy)."""
+    method = getattr(slave, "output_store", None)
+    return method() if method is not None else None
+
+
+def input_buffer(slave, name: str) -> np.ndarray | None:
+    """``slave.input_buffer(name)``, None for an object that does not offer it."""
+    method = getattr(slave, "input_buffer", None)
+    return method(name) if method is not None else None
+
+
 class PythonSlave(Slave):
     """Base class of a slave written in Python.
 
