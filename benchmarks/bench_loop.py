@@ -1,7 +1,8 @@
 """Benchmark (issue 6, 4a): as-fast-as-possible cost per communication step of the proposed loop.
 
 The loop is the paper's proposed system (``study/systems/proposed.toml``: plant FMU, reference
-trajectory, Nussbaum observer, region tracking controller, the two recorders of the file). It
+trajectory, Nussbaum observer, region tracking controller, the actuation delay (0 steps), the
+thrust switch and the run monitor, the two recorders of the file). It
 is measured four ways, interleaved, in one run on this machine:
 
 - ``master``: ``cosim.algorithm.FixedStepAlgorithm`` with the file's recorders (what
@@ -191,16 +192,19 @@ class HandRecorder:
         self.file.close()
 
 
+HAND_ORDER = ["trajectory", "plant", "observer", "controller", "actuation_delay", "thrust_to_observer", "monitor"]
+
+
 def run_hand_written(steps: int, out: Path) -> tuple[np.ndarray, float]:
     """The proposed loop in straight-line code: the wiring of proposed.toml, called directly."""
     loaded = load(steps)
     s = loaded.settings
     slaves = loaded.system.slaves
-    if loaded.order != ["trajectory", "plant", "observer", "controller"]:
-        raise SystemExit(f"bench_loop: the hand-written loop assumes the order trajectory, plant, observer, "
-                         f"controller; proposed.toml now gives {loaded.order}")
-    trajectory, plant, observer, controller = (slaves[n] for n in loaded.order)
-    order = [trajectory, plant, observer, controller]
+    if loaded.order != HAND_ORDER:
+        raise SystemExit(f"bench_loop: the hand-written loop assumes the order {', '.join(HAND_ORDER)}; "
+                         f"proposed.toml now gives {loaded.order}")
+    trajectory, plant, observer, controller, delay, selector, monitor = (slaves[n] for n in loaded.order)
+    order = [trajectory, plant, observer, controller, delay, selector, monitor]
     recorders = [HandRecorder(loaded, spec, out / spec.file) for spec in loaded.records]
     at = np.zeros(s.n_steps + 1, dtype=np.int64)
     h, t0 = s.step, s.start
@@ -220,8 +224,21 @@ def run_hand_written(steps: int, out: Path) -> tuple[np.ndarray, float]:
             controller.set_input("x_d_dot", trajectory.get_output("x_d_dot"))
             controller.update_outputs(t)
             u = controller.get_output("u")
-            plant.set_input("u", u)
-            observer.set_input("u", u)
+            delay.set_input("u", u)
+            delay.update_outputs(t)
+            selector.set_input("commanded", u)
+            selector.set_input("applied", plant.get_output("u_applied"))
+            selector.update_outputs(t)
+            monitor.set_input("eta", plant.get_output("eta"))
+            monitor.set_input("x_d", trajectory.get_output("x_d"))
+            monitor.set_input("u", u)
+            for name in ("xi_1", "xi_2"):
+                monitor.set_input(name, observer.get_output(name))
+            for name in ("W_hat_norm", "Xi_hat"):
+                monitor.set_input(name, controller.get_output(name))
+            monitor.update_outputs(t)
+            plant.set_input("u", delay.get_output("y"))
+            observer.set_input("u", selector.get_output("u"))
             observer.set_input("F_hat", controller.get_output("F_hat"))
             for r in recorders:
                 r.observe(k, t)
@@ -233,10 +250,8 @@ def run_hand_written(steps: int, out: Path) -> tuple[np.ndarray, float]:
                 cpu0 = time.thread_time_ns()
             t = t0 + k * h
             evaluate(k, t)
-            trajectory.do_step(t, h)
-            plant.do_step(t, h)
-            observer.do_step(t, h)
-            controller.do_step(t, h)
+            for slave in order:
+                slave.do_step(t, h)
             at[k + 1] = time.monotonic_ns()
             if k == last:
                 cpu1 = time.thread_time_ns()

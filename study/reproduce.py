@@ -63,7 +63,7 @@ CONDITIONS = {
 SENSING_CHOICES = {"ideal": ("ideal",), "acoustic": ("acoustic",), "both": ("ideal", "acoustic")}
 
 RUN_OUTPUT_OPTION = "--output-dir"  # uvcosim run's option naming the output directory
-POLL_SECONDS = 0.5
+POLL_SECONDS = 0.1  # s between looks at the running cases: a finished case frees its core within 0.1 s
 
 
 @dataclass
