@@ -442,6 +442,8 @@ def main(argv: list[str] | None = None) -> int:
          if c.noise == noise and c.returncode == 0 and c.condition == "ideal"}
         for noise in NOISE_CASES]
     figures = []
+    if any(figure_sets):  # pyplot imported once here, not once in each worker forked below (0.4 s of CPU each)
+        report._pyplot()
     with ProcessPoolExecutor(max_workers=max(1, min(jobs, len(done) + len(figure_sets)))) as pool:
         figure_jobs = [pool.submit(report.write_figures, subset, out) for subset in figure_sets if subset]
         results = list(pool.map(case_result, done))

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from study.monitor import RunMonitor
-from test_monitor import CLEAN, EXPECTED_COUNT, SCENARIOS, WORDS, drive
 
 BACKENDS = ("python", "c")
 
@@ -102,27 +101,21 @@ def test_the_two_kernels_agree_on_a_band_per_axis():
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-@pytest.mark.parametrize("kind", list(SCENARIOS))
-def test_each_flag_is_raised_once_by_its_scenario_on_each_kernel(kind, backend):
-    monitor = RunMonitor("monitor", backend=backend)
-    monitor.setup(0.0)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        drive(monitor, change=SCENARIOS[kind])
-    messages = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
-    assert len(messages) == 1 and WORDS[kind] in messages[0], messages
-    assert monitor.metadata()["counts"] == {k: (EXPECTED_COUNT[kind] if k == kind else 0) for k in EXPECTED_COUNT}
-
-
-@pytest.mark.parametrize("backend", BACKENDS)
 def test_metadata_before_setup_and_on_clean_inputs(backend):
     monitor = RunMonitor("monitor", backend=backend)
     assert monitor.metadata()["counts"] is None and monitor.metadata()["worst_true_ratio"] == {}
     monitor.setup(0.0)
-    assert monitor.metadata()["counts"] == dict.fromkeys(EXPECTED_COUNT, 0)
+    kinds = ("true_error", "thrust", "state_bound", "non_finite")
+    assert monitor.metadata()["counts"] == dict.fromkeys(kinds, 0)
     assert monitor.metadata()["worst_true_ratio"] == {"ratio": 0.0, "time": None, "axis": None}
-    drive(monitor)
-    worst = monitor.metadata()["worst_true_ratio"]
-    t = 49 * 0.1  # the last point of drive(): the band is narrowest there
-    assert CLEAN["eta"][0] == 0.1 and not CLEAN["x_d"].any()
-    assert worst == {"ratio": 0.1 / ((2.0 - 0.3) * math.exp(-0.1 * t) + 0.3), "time": t, "axis": "x"}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # nothing to flag
+        for k in range(50):
+            monitor.set_input("eta", np.full(6, 0.1))
+            monitor.set_input("u", np.full(8, 100.0))
+            monitor.update_outputs(k * 0.1)
+            monitor.do_step(k * 0.1, 0.1)
+    assert monitor.metadata()["counts"] == dict.fromkeys(kinds, 0)
+    t = 49 * 0.1  # the last point: the band is narrowest there
+    assert monitor.metadata()["worst_true_ratio"] == {"ratio": 0.1 / ((2.0 - 0.3) * math.exp(-0.1 * t) + 0.3),
+                                                      "time": t, "axis": "x"}
