@@ -14,7 +14,10 @@ machine, interleaved over several rounds:
 - ``ours + timing``: our master with the timing monitor, to split a step into the FMUs' calls and
   the master's own share (the monitor itself adds about 3 us per step);
 - ``FMU calls only``: the same FmuSlave calls in straight-line Python (set inputs, get outputs,
-  doStep, in the master's order), the floor of any Python master over fmpy's ctypes.
+  doStep, in the master's order), the floor of any Python master over our FmuSlave;
+- ``C floor``: the same FMI calls in a straight C loop (``benchmarks/fmu_loop_floor.py``), what
+  the FMUs themselves cost: the least ANY master can take; ours and libcosim's time above it is
+  each master's own overhead.
 
 Prints wall time per communication step (median over rounds, fastest..slowest) and the ratio
 ours / libcosim; asserts nothing about speed. Usage::
@@ -43,6 +46,9 @@ from cosim.pacer import RealTimePacer  # noqa: E402
 from cosim.registry import system_path  # noqa: E402
 from cosim.systemfile import load_system  # noqa: E402
 from cosim.timing_report import TimingMonitor  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import fmu_loop_floor  # noqa: E402
 
 TARGET_RATIO = 0.5     # issue 15 point 6: our master at most half of libcosim's time per step
 TARGET_LOOP_US = 15.0  # ... and the whole proposed loop at most 15 us per 1 ms step
@@ -160,7 +166,15 @@ def main() -> None:
             loaded.system.terminate_slaves()
         times = {k: [] for k in ("loop ours", "loop libcosim", "loop FMU calls only", "digital ours", "digital libcosim",
                                  "plant ours", "plant libcosim")}
+        driver = fmu_loop_floor.compile_driver(tmp)
+        plans = {}
+        for name, path in (("loop", loop), ("digital", digital), ("plant", plant)):
+            (tmp / f"{name}_plan").mkdir()
+            plans[name] = fmu_loop_floor.write_plan(path, args.steps, tmp / f"{name}_plan")
+        floor = {name: [] for name in plans}
         for _ in range(args.rounds):
+            for name, plan in plans.items():
+                floor[name].append(fmu_loop_floor.run_c(driver, plan)[0])
             times["loop ours"].append(ours(loop, args.steps))
             times["loop libcosim"].append(libcosim(osp["loop"], args.steps))
             times["loop FMU calls only"].append(fmu_calls_only(loop, args.steps))
@@ -181,6 +195,12 @@ def main() -> None:
             ratio = median_of(times[f"{what} ours"], which) / median_of(times[f"{what} libcosim"], which)
             print(f"  {what}, {label}: ours / libcosim = {ratio:.2f} (target <= {TARGET_RATIO}: "
                   f"{'met' if ratio <= TARGET_RATIO else 'missed'})")
+    for what, values in floor.items():
+        base = statistics.median(values) / 1e3
+        ours_us, lib_us = median_of(times[f"{what} ours"], 1) / 1e3, median_of(times[f"{what} libcosim"], 1) / 1e3
+        print(f"  {what}: the FMUs alone in a C loop (the least any master takes) {base:.1f} us CPU per step; above it "
+              f"ours {ours_us - base:+.1f} us, libcosim {lib_us - base:+.1f} us; half of libcosim ({lib_us / 2:.1f} us) "
+              f"{'is' if lib_us / 2 >= base else 'is NOT'} above this floor")
     loop_us = median_of(times["loop ours"], 1) / 1e3
     print(f"  whole proposed loop in our master: {loop_us:.1f} us CPU per step (target <= {TARGET_LOOP_US} us: "
           f"{'met' if loop_us <= TARGET_LOOP_US else 'missed'})")

@@ -32,6 +32,7 @@ asks to end the simulation (FMI 2: doStep returns fmi2Discard and ``fmi2GetBoole
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import math
 import os
@@ -163,6 +164,19 @@ UNPORTABLE = {"Binary": "Binary variables cannot be ports: the master exchanges 
                        "Execution) and steps on a fixed communication step",
               "String input": "String inputs cannot be ports: a connection carries numbers; String outputs "
                               "can be recorded"}
+
+
+class _RawFunction(ctypes._CFuncPtr):
+    """A C function returning int, called without ctypes argtypes: each argument must already be a
+    ctypes object of the C parameter's type (or a Python float for a double)."""
+    _flags_ = ctypes._FUNCFLAG_CDECL
+    _restype_ = ctypes.c_int
+
+
+def _raw_function(function) -> _RawFunction:
+    """The C function behind one of fmpy's (the same address), without fmpy's argtypes: the hot
+    calls pass prebuilt ctypes arguments, so ctypes has nothing to convert or check."""
+    return _RawFunction(ctypes.cast(function, ctypes.c_void_p).value)
 
 
 class FmuPort:
@@ -621,10 +635,19 @@ class FmuSlave(Slave):
 
     def _prepare_exchange(self) -> None:
         """Preallocate the buffers and ctypes arrays of the hot path: one get call per output type
-        into a buffer of that C type (the plant's Float64 outputs: one call), one set call per input."""
-        from ctypes import POINTER, c_uint
+        into a buffer of that C type (the plant's Float64 outputs: one call), one set call per input.
+
+        Each hot call is bound once with all its fixed arguments (instance, value references,
+        counts, buffer) by :meth:`_values_call` and :meth:`_step_call`: through the small
+        extension :mod:`cosim.fmi_fastcall` where it builds, else through ctypes on the same C
+        entry points without fmpy's argtypes (:func:`_raw_function`). Either way no Python frame
+        and no argument conversion per call; the status check stays ours."""
+        from ctypes import c_uint
+        from cosim import fmi_fastcall
         functions = self._fmu._functions
-        component = self._fmu.component
+        self._fast = fmi_fastcall.module()
+        self._component = ctypes.c_void_p(self._fmu.component)
+        self._keep: list = []  # what the bound calls point to: alive as long as this instance
         v = self.fmi_version
         outputs = [fp for fp in self._fmu_ports.values() if fp.port.causality == "output"]
         by_type: dict[str, list] = {}
@@ -645,20 +668,14 @@ class FmuSlave(Slave):
                 for fp in ports:
                     self._out_view[fp.port.name] = [""] * fp.port.size
                 continue
-            ctype = self._accessor(ports[0])[1]
-            buffer = np.zeros(n_values, dtype=ctype)
-            pointer = buffer.ctypes.data_as(POINTER(ctype))
+            buffer = np.zeros(n_values, dtype=self._accessor(ports[0])[1])
             offset = 0
             for fp in ports:
                 view = buffer[offset:offset + fp.port.size]
                 view.flags.writeable = False  # get_output's callers must not modify it
                 self._out_view[fp.port.name] = view
                 offset += fp.port.size
-            if v == 2:
-                getters.append(lambda f=function, c=component, vr=vr_array, n=len(vrs), p=pointer: f(c, vr, n, p))
-            else:
-                getters.append(lambda f=function, c=component, vr=vr_array, n=len(vrs), p=pointer, m=n_values:
-                               f(c, vr, n, p, m))
+            getters.append(self._values_call(function, vr_array, buffer))
             names.append(f"fmi{v}Get{type_name}")
         if len(getters) == 1:  # the common case (the plant): one call, no loop
             self._get_outputs = getters[0]
@@ -673,43 +690,85 @@ class FmuSlave(Slave):
             self._get_outputs = None
             self._getters = list(zip(getters, names))
             self._get_names = names
-        self._in: dict[str, tuple] = {}
+        self._in: dict[str, list] = {}
         for fp in self._fmu_ports.values():
             if fp.port.causality != "input":
                 continue
             type_name, ctype = self._accessor(fp)
             buf = np.zeros(fp.port.size, dtype=ctype)
             vr_array = (c_uint * len(fp.vrs))(*fp.vrs)
-            pointer = buf.ctypes.data_as(POINTER(ctype))
             function = functions[f"fmi{v}Set{type_name}"]
-            if v == 2:
-                setter = lambda f=function, c=component, vr=vr_array, n=len(fp.vrs), p=pointer: f(c, vr, n, p)
-            else:
-                setter = (lambda f=function, c=component, vr=vr_array, n=len(fp.vrs), p=pointer, m=buf.size:
-                          f(c, vr, n, p, m))
-            self._in[fp.port.name] = (buf, setter, f"fmi{v}Set{type_name}")
-        if v == 2:
-            do_step = functions["fmi2DoStep"]
-            # default arguments bind everything once: no attribute lookups per call
-            self._do_step = lambda t, h, f=do_step, c=component: f(c, t, h, 1)
-            self._step_name = "fmi2DoStep"
-        else:
+            # [buffer, its setter, function name, the source array passed in place, its setter,
+            #  (function, value references) to bind another, the array of the last call]
+            self._in[fp.port.name] = [buf, self._values_call(function, vr_array, buf), f"fmi{v}Set{type_name}",
+                                      None, None, (function, vr_array), None]
+        self._step_name = f"fmi{v}DoStep"
+        if v == 3:
             from fmpy.fmi3 import fmi3Boolean, fmi3Float64
-            do_step = functions["fmi3DoStep"]
-            flags = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
-            refs = [ctypes.byref(f) for f in flags]
-            self._fmu3_flags = flags
-            true = fmi3Boolean(True)
-            self._do_step = lambda t, h, f=do_step, c=component, a=refs[0], b=refs[1], e=refs[2], d=refs[3]: \
-                f(c, t, h, true, a, b, e, d)
-            self._step_name = "fmi3DoStep"
+            self._fmu3_flags = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
+        self._do_step = self._step_call(functions[self._step_name])
+        if v == 2:
+            def do_step(t, h, f=self._do_step, failed=self._step_failed):
+                status = f(t, h)
+                if status > 1:
+                    failed(status, t)
+            self.do_step = do_step  # the hot path: this instance's own do_step
+
+    def _values_call(self, function, vr_array, values: np.ndarray, keep: bool = True):
+        """A callable without arguments: ``function(instance, vr_array, n, values[, n_values])``
+        (an fmiNGetX or fmiNSetX of fmpy's), returning the FMI status. ``keep``: hold ``vr_array``
+        and ``values`` here (else the caller holds them as long as the callable)."""
+        if keep:
+            self._keep += [vr_array, values]
+        address, n_vr, n_values = values.ctypes.data, len(vr_array), values.size
+        if self._fast is not None:
+            return self._fast.values_call(self.fmi_version, ctypes.cast(function, ctypes.c_void_p).value,
+                                          self._component.value, ctypes.addressof(vr_array), n_vr, address, n_values)
+        tail = () if self.fmi_version == 2 else (ctypes.c_size_t(n_values),)
+        return functools.partial(_raw_function(function), self._component, vr_array, ctypes.c_size_t(n_vr),
+                                 ctypes.c_void_p(address), *tail)
+
+    def _step_call(self, function):
+        """A callable ``(t, h)``: fmi2DoStep(instance, t, h, true) or fmi3DoStep with this instance's
+        flags, returning the FMI status."""
+        v3 = self.fmi_version == 3
+        flags = self._fmu3_flags if v3 else []
+        if self._fast is not None:
+            return self._fast.step_call(self.fmi_version, ctypes.cast(function, ctypes.c_void_p).value,
+                                        self._component.value, *(ctypes.addressof(f) for f in flags))
+        # without argtypes ctypes converts no float: t and h go through two c_double (.value takes any real)
+        t_arg, h_arg = ctypes.c_double(), ctypes.c_double()
+        if v3:
+            from fmpy.fmi3 import fmi3Boolean
+            rest = (fmi3Boolean(True), *(ctypes.byref(f) for f in flags))
+        else:
+            rest = (ctypes.c_int(1),)
+        step = functools.partial(_raw_function(function), self._component, t_arg, h_arg, *rest)
+
+        def call(t, h):
+            t_arg.value = t
+            h_arg.value = h
+            return step()
+        return call
 
     def set_input(self, name: str, value: np.ndarray) -> None:
-        buf, setter, function = self._in[name]
-        buf[:] = value
-        status = setter()
+        entry = self._in[name]
+        if value is entry[3]:  # the same source array as before (a connection): the FMU reads it directly
+            status = entry[4]()
+        else:
+            buf = entry[0]
+            buf[:] = value
+            status = entry[1]()
+            if value is not entry[6]:
+                entry[6] = value  # a candidate: passed by address if it comes again next time
+            elif (type(value) is np.ndarray and value.dtype == buf.dtype and value.shape == buf.shape
+                    and value.flags.c_contiguous and not value.flags.writeable):
+                # the same read-only array twice in a row (an output view of a slave: memory of
+                # fixed address that only its owner changes): from now on the FMU reads it in place
+                entry[3] = value
+                entry[4] = self._values_call(*entry[5], value, keep=False)  # the entry holds them
         if status > 1:
-            raise self._fail(function, status)
+            raise self._fail(entry[2], status)
 
     def update_outputs(self, t: float) -> None:
         if self._get_outputs is not None:
@@ -743,16 +802,21 @@ class FmuSlave(Slave):
     def do_step(self, t: float, h: float) -> None:
         status = self._do_step(t, h)
         if status > 1:  # discard too: the step was not done as asked
-            if status == 2 and self.fmi_version == 2 and self._asks_to_terminate():
-                reached = self._last_successful_time(t)
-                raise SimulationEnded(f"the FMU asked to end the simulation (fmi2DoStep returned discard, "
-                                      f"fmi2Terminated is true) at t = {reached:.9g} s"
-                                      + (f"; FMU log: {self.log[-1]}" if self.log else ""), reached)
-            raise self._fail(self._step_name, status)
+            self._step_failed(status, t)
         if self.fmi_version == 3 and self._fmu3_flags[1].value:
             reached = float(self._fmu3_flags[3].value)
             raise SimulationEnded(f"the FMU asked to end the simulation (fmi3DoStep terminateSimulation) at "
                                   f"t = {reached:.9g} s" + (f"; FMU log: {self.log[-1]}" if self.log else ""), reached)
+
+    def _step_failed(self, status: int, t: float) -> None:
+        """doStep returned discard, error or fatal: the FMU's end of the simulation (FMI 2: discard
+        with fmi2Terminated) or a :class:`SlaveError`."""
+        if status == 2 and self.fmi_version == 2 and self._asks_to_terminate():
+            reached = self._last_successful_time(t)
+            raise SimulationEnded(f"the FMU asked to end the simulation (fmi2DoStep returned discard, "
+                                  f"fmi2Terminated is true) at t = {reached:.9g} s"
+                                  + (f"; FMU log: {self.log[-1]}" if self.log else ""), reached)
+        raise self._fail(self._step_name, status)
 
     def _asks_to_terminate(self) -> bool:
         """FMI 2: ``fmi2GetBooleanStatus(fmi2Terminated)`` after a discarded doStep."""

@@ -1,0 +1,102 @@
+"""The hot FMI calls of :mod:`cosim.fmu_slave` as a small CPython extension, built on first use.
+
+Why: per communication step the master makes one fmi2SetReal per connection, one fmi2GetReal
+and one fmi2DoStep per FMU (17 calls in ``builtin:proposed-fmu``). Through ctypes each call
+costs about 1,500-3,000 instructions (argument packing, libffi), more than most of these calls
+cost inside the FMUs; ``fmi_fastcall.c`` binds each call with its fixed arguments into a
+builtin callable of about a hundred instructions (docs/component_set.md, "Speed of the all-FMU
+loop").
+
+:func:`module` compiles ``fmi_fastcall.c`` with the system C compiler (``$CC``, else ``cc``,
+else ``gcc``) against this Python's headers into ``$UVCOSIM_NATIVE_DIR`` (else the per-user
+cache, else the temporary directory), one file per source, compiler and Python version, and
+imports it. If anything is missing (no compiler, no Python headers, a read-only directory) or
+``UVCOSIM_FMI_FASTCALL=0`` is set, it returns None and FmuSlave calls the same C functions
+through ctypes: the same calls, the same results, only slower.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib.machinery
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+from pathlib import Path
+
+SOURCE = Path(__file__).resolve().with_name("fmi_fastcall.c")
+MODULE_NAME = "_uvcosim_fmi_fastcall"
+CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror"]
+
+_loaded: list = []  # [module or None], once per process
+
+
+def _build_dir() -> Path:
+    env = os.environ.get("UVCOSIM_NATIVE_DIR")
+    if env:
+        return Path(env)
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "uvcosim" / "native"
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+        if os.access(cache, os.W_OK):
+            return cache
+    except OSError:
+        pass
+    return Path(tempfile.gettempdir()) / f"uvcosim-native-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
+
+
+def _compiler() -> str | None:
+    return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+
+
+def _target(cc: str, include: str) -> Path:
+    digest = hashlib.sha256(SOURCE.read_bytes())
+    digest.update(" ".join([cc, *CFLAGS, include, sys.version]).encode())
+    suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
+    return _build_dir() / f"{MODULE_NAME}-{digest.hexdigest()[:16]}{suffix}"
+
+
+def _build(target: Path, cc: str, include: str) -> None:
+    from native_build import build_lock
+    with build_lock(target.parent):
+        if target.exists():  # another process built it while we waited
+            return
+        fd, tmp = tempfile.mkstemp(prefix=target.stem + ".", suffix=".tmp", dir=target.parent)
+        os.close(fd)
+        try:
+            proc = subprocess.run([cc, *CFLAGS, f"-I{include}", "-o", tmp, str(SOURCE)], capture_output=True, text=True)
+            if proc.returncode != 0 or proc.stderr.strip():
+                raise OSError(f"compiling {SOURCE.name} failed: {proc.stderr.strip()[:500]}")
+            os.replace(tmp, target)  # atomic: an importer never sees a half-written file
+        finally:
+            Path(tmp).unlink(missing_ok=True)
+
+
+def _load():
+    if os.environ.get("UVCOSIM_FMI_FASTCALL", "1") == "0" or sys.platform == "win32":
+        return None
+    cc = _compiler()
+    include = sysconfig.get_paths().get("include") or ""
+    if not cc or not (Path(include) / "Python.h").is_file():
+        return None
+    try:
+        target = _target(cc, include)
+        if not target.exists():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            _build(target, cc, include)
+        spec = importlib.util.spec_from_file_location(MODULE_NAME, target)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+    except (OSError, ImportError, subprocess.SubprocessError):
+        return None
+
+
+def module():
+    """The extension module (``values_call``, ``step_call``), or None where it cannot be built."""
+    if not _loaded:
+        _loaded.append(_load())
+    return _loaded[0]
