@@ -26,7 +26,6 @@ change. Usage::
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import shutil
 import subprocess
@@ -162,8 +161,7 @@ def _callgrind(cmd: list[str], out: Path) -> dict[str, int]:
     for line in text.splitlines():
         m = re.match(r"^\s*([\d,]+)\s+\(.*?\)\s+(\S.*?)\s*$", line) or re.match(r"^\s*([\d,]+)\s+(\S.*?)\s*$", line)
         if m and ":" in m[2]:
-            costs.setdefault(m[2].split(" [")[0], 0)
-            costs[m[2].split(" [")[0]] += int(m[1].replace(",", ""))
+            costs[m[2]] = costs.get(m[2], 0) + int(m[1].replace(",", ""))
         if "PROGRAM TOTALS" in line:
             costs["TOTAL"] = int(line.split()[0].replace(",", ""))
     return costs
@@ -217,11 +215,17 @@ def main() -> None:
         print(f"instructions per communication step (callgrind, steps {counts[1]} minus {counts[0]}):")
         for label, (total, per) in results.items():
             print(f"  {label:<14} {total:10.0f} in all")
-        total, per = results["C loop"]
-        names = sorted((k for k in per if re.search(r":fmi2(DoStep|GetReal|SetReal)$", k)), key=lambda k: -per[k])
+        # the FMUs share their FMI layer's function names (callgrind_annotate merges them across
+        # objects): the layer as a whole, and each FMU's own kernel functions
+        names = [("all fmi2DoStep", ":fmi2DoStep"), ("all fmi2GetReal", ":fmi2GetReal"),
+                 ("all fmi2SetReal", ":fmi2SetReal"), ("plant model_step", ":model_step"),
+                 ("observer advance", ":uvn_observer_advance"), ("observer evaluate", ":uvn_observer_evaluate"),
+                 ("controller advance", ":uvn_controller_advance"),
+                 ("controller evaluate", ":uvn_controller_evaluate"), ("trajectory", ":uvn_trajectory_evaluate"),
+                 ("ctypes calls", "callproc.c:_ctypes_callproc"), ("fastcall calls", ":call_values")]
         for label, (_, per) in results.items():
-            print(f"  {label}: " + ", ".join(f"{os.path.basename(k)} {per.get(k, 0):.0f}" for k in names))
-
+            found = {n: sum(v for k, v in per.items() if k.split(" [")[0].endswith(suffix)) for n, suffix in names}
+            print(f"  {label}: " + ", ".join(f"{n} {v:.0f}" for n, v in found.items() if v))
 
 if __name__ == "__main__":
     if len(sys.argv) == 5 and sys.argv[1] == "--inner":  # one loop, for callgrind

@@ -2,13 +2,15 @@
  * The hot FMI calls of cosim.fmu_slave as CPython callables (cosim/fmi_fastcall.py builds and
  * loads this module; without it FmuSlave calls the same C functions through ctypes).
  *
- * Why: a ctypes call costs about 1,500-3,000 instructions of argument packing and libffi per
- * call, several times what the FMUs' own fmi2SetReal/fmi2GetReal cost; a call of a builtin
- * function bound here costs about a hundred. Each callable holds the C function pointer and
+ * Why: through fmpy's ctypes functions a call cost about 10,000 instructions (argtypes checks,
+ * argument packing, libffi), several times what most of these calls cost inside the FMUs; a
+ * call of a builtin function bound here costs a few hundred (docs/component_set.md, "Speed of
+ * the all-FMU loop"). Each callable holds the C function pointer and
  * its fixed arguments (instance, value-reference array, counts, value buffer), all of them
  * addresses of memory the Python side keeps alive for as long as the callable; it returns the
  * FMI status as an int, which the caller checks (error messages stay in fmu_slave.py). The GIL
- * is released around the call, as ctypes does.
+ * is released around doStep, which may take long, as ctypes does; not around a get or set
+ * (releasing and taking it back costs about 300 instructions, more than most of these calls).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -36,10 +38,8 @@ static PyObject *call_values(PyObject *self, PyObject *unused)
     const fast_call *f = (const fast_call *)self;
     int status;
     (void)unused;
-    Py_BEGIN_ALLOW_THREADS;
     status = f->fmi_version == 2 ? ((values2_fn)f->fn)(f->instance, f->vr, f->n_vr, f->values)
                                  : ((values3_fn)f->fn)(f->instance, f->vr, f->n_vr, f->values, f->n_values);
-    Py_END_ALLOW_THREADS;
     return PyLong_FromLong(status);
 }
 

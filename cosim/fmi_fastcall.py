@@ -1,11 +1,11 @@
 """The hot FMI calls of :mod:`cosim.fmu_slave` as a small CPython extension, built on first use.
 
 Why: per communication step the master makes one fmi2SetReal per connection, one fmi2GetReal
-and one fmi2DoStep per FMU (17 calls in ``builtin:proposed-fmu``). Through ctypes each call
-costs about 1,500-3,000 instructions (argument packing, libffi), more than most of these calls
-cost inside the FMUs; ``fmi_fastcall.c`` binds each call with its fixed arguments into a
-builtin callable of about a hundred instructions (docs/component_set.md, "Speed of the all-FMU
-loop").
+and one fmi2DoStep per FMU (17 calls in ``builtin:proposed-fmu``). Through fmpy's ctypes
+functions each call cost about 10,000 instructions (argtypes checks, argument packing, libffi),
+more than most of these calls cost inside the FMUs; ``fmi_fastcall.c`` binds each call with its
+fixed arguments into a builtin callable of a few hundred (docs/component_set.md, "Speed of the
+all-FMU loop").
 
 :func:`module` compiles ``fmi_fastcall.c`` with the system C compiler (``$CC``, else ``cc``,
 else ``gcc``) against this Python's headers into ``$UVCOSIM_NATIVE_DIR`` (else the per-user

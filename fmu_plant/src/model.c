@@ -172,11 +172,26 @@ static int invert6(const double *A, double *Ainv)
 /* ------------------------------------------------------------------------------------------
  * kinematics: R(Theta) (Fossen eq. 2.18) and T(Theta) (eq. 2.29), ZYX Euler angles
  * ------------------------------------------------------------------------------------------ */
-static void rotation(const double *eta, double R[9])
+/* The sines and cosines of the Euler angles (and tan(theta)), computed once per pose: R, T and
+ * g(eta) all use them (libm's sin/cos may set errno, so the compiler does not merge the calls). */
+typedef struct {
+    double sph, cph, sth, cth, sps, cps, tth;
+} angles_t;
+
+static void angles_of(const double *eta, angles_t *a)
 {
-    const double cph = cos(eta[3]), sph = sin(eta[3]);
-    const double cth = cos(eta[4]), sth = sin(eta[4]);
-    const double cps = cos(eta[5]), sps = sin(eta[5]);
+    a->cph = cos(eta[3]);
+    a->sph = sin(eta[3]);
+    a->cth = cos(eta[4]);
+    a->sth = sin(eta[4]);
+    a->cps = cos(eta[5]);
+    a->sps = sin(eta[5]);
+    a->tth = tan(eta[4]);
+}
+
+static void rotation_of(const angles_t *a, double R[9])
+{
+    const double cph = a->cph, sph = a->sph, cth = a->cth, sth = a->sth, cps = a->cps, sps = a->sps;
     R[0] = cps * cth;
     R[1] = -sps * cph + cps * sth * sph;
     R[2] = sps * sph + cps * cph * sth;
@@ -188,11 +203,17 @@ static void rotation(const double *eta, double R[9])
     R[8] = cth * cph;
 }
 
-/* eta_dot = J(eta) nu, with the angle rates by T(Theta). */
-static void kinematics(const double *eta, const double *nu, const double R[9], double *eta_dot)
+static void rotation(const double *eta, double R[9])
 {
-    const double cph = cos(eta[3]), sph = sin(eta[3]);
-    const double cth = cos(eta[4]), tth = tan(eta[4]);
+    angles_t a;
+    angles_of(eta, &a);
+    rotation_of(&a, R);
+}
+
+/* eta_dot = J(eta) nu, with the angle rates by T(Theta). */
+static void kinematics(const angles_t *a, const double *nu, const double R[9], double *eta_dot)
+{
+    const double cph = a->cph, sph = a->sph, cth = a->cth, tth = a->tth;
     int i;
     for (i = 0; i < 3; i++) eta_dot[i] = R[3 * i] * nu[0] + R[3 * i + 1] * nu[1] + R[3 * i + 2] * nu[2];
     eta_dot[3] = nu[3] + sph * tth * nu[4] + cph * tth * nu[5];
@@ -387,13 +408,19 @@ static void rhs(const model_t *m, const double *x, const double vc[3], double *x
     const double *p = m->par.p;
     const double *eta = x, *nu = x + 6;
     double R[9], nu_r[6], crb[6], ca[6], f[6], u_eff[NT];
-    const double sph = sin(eta[3]), cph = cos(eta[3]), sth = sin(eta[4]), cth = cos(eta[4]);
+    angles_t a;
     const double Wt = p[P_W], Bf = p[P_buoyancy];
     const double *rg = p + P_r_g, *rb = p + P_r_b;
+    double sph, cph, sth, cth;
     int i, j;
 
-    rotation(eta, R);
-    kinematics(eta, nu, R, xdot); /* eta_dot = J(eta) nu */
+    angles_of(eta, &a);
+    sph = a.sph;
+    cph = a.cph;
+    sth = a.sth;
+    cth = a.cth;
+    rotation_of(&a, R);
+    kinematics(&a, nu, R, xdot); /* eta_dot = J(eta) nu */
 
     for (i = 0; i < 6; i++) nu_r[i] = nu[i];
     for (i = 0; i < 3; i++) /* nu_r = nu - [R^T v_c; 0] */
@@ -438,9 +465,11 @@ static void compute_outputs(model_t *m)
 {
     const model_dyn_t *d = &m->dyn;
     double R[9];
+    angles_t a;
     int i;
-    rotation(d->x, R);
-    kinematics(d->x, d->x + 6, R, m->eta_dot);
+    angles_of(d->x, &a);
+    rotation_of(&a, R);
+    kinematics(&a, d->x + 6, R, m->eta_dot);
     if (m->par.pb[PB_current_enabled])
         current_velocity(m, d, (double)d->t_ns, m->v_current);
     else
