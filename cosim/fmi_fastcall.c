@@ -29,18 +29,59 @@ typedef struct {
     int fmi_version;
     bool *flags[3];
     double *last_time;
+    PyObject *on_error; /* NULL: the callable returns the status; else it returns None on ok or
+                           warning and on_error(status[, t]) on discard, error or fatal */
 } fast_call;
 
 static PyTypeObject *fast_call_type;
 
-static PyObject *call_values(PyObject *self, PyObject *unused)
+static int fast_call_traverse(PyObject *self, visitproc visit, void *arg)
+{
+    Py_VISIT(((fast_call *)self)->on_error);
+    return 0;
+}
+
+static int fast_call_clear(PyObject *self)
+{
+    Py_CLEAR(((fast_call *)self)->on_error);
+    return 0;
+}
+
+static void fast_call_dealloc(PyObject *self)
+{
+    PyTypeObject *type = Py_TYPE(self);
+    PyObject_GC_UnTrack(self);
+    fast_call_clear(self);
+    PyObject_GC_Del(self);
+    Py_DECREF(type);
+}
+
+/* The status, or None / on_error(status[, t]) where an on_error was given. */
+static PyObject *result(const fast_call *f, int status, PyObject *t)
+{
+    PyObject *code;
+    if (!f->on_error) return PyLong_FromLong(status);
+    if (status <= 1) Py_RETURN_NONE;
+    code = PyLong_FromLong(status);
+    if (!code) return NULL;
+    {
+        PyObject *out = t ? PyObject_CallFunctionObjArgs(f->on_error, code, t, NULL)
+                          : PyObject_CallFunctionObjArgs(f->on_error, code, NULL);
+        Py_DECREF(code);
+        return out;
+    }
+}
+
+/* Any arguments are ignored (update_outputs(t) passes the time). */
+static PyObject *call_values(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     const fast_call *f = (const fast_call *)self;
     int status;
-    (void)unused;
+    (void)args;
+    (void)nargs;
     status = f->fmi_version == 2 ? ((values2_fn)f->fn)(f->instance, f->vr, f->n_vr, f->values)
                                  : ((values3_fn)f->fn)(f->instance, f->vr, f->n_vr, f->values, f->n_values);
-    return PyLong_FromLong(status);
+    return result(f, status, NULL);
 }
 
 static PyObject *call_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
@@ -61,21 +102,27 @@ static PyObject *call_step(PyObject *self, PyObject *const *args, Py_ssize_t nar
                  ? ((step2_fn)f->fn)(f->instance, t, h, 1)
                  : ((step3_fn)f->fn)(f->instance, t, h, true, f->flags[0], f->flags[1], f->flags[2], f->last_time);
     Py_END_ALLOW_THREADS;
-    return PyLong_FromLong(status);
+    return result(f, status, args[0]);
 }
 
-static PyMethodDef values_def = { "fmi_values_call", call_values, METH_NOARGS, "one get/set call: the FMI status" };
+static PyMethodDef values_def = { "fmi_values_call", (PyCFunction)(void (*)(void))call_values, METH_FASTCALL,
+                                  "one get/set call: the FMI status (or None, see on_error)" };
 static PyMethodDef step_def = { "fmi_do_step", (PyCFunction)(void (*)(void))call_step, METH_FASTCALL,
-                                "doStep(t, h): the FMI status" };
+                                "doStep(t, h): the FMI status (or None, see on_error)" };
 
-static fast_call *new_call(int fmi_version, PyObject *fn)
+static fast_call *new_call(int fmi_version, PyObject *fn, PyObject *on_error)
 {
     fast_call *f;
     if (fmi_version != 2 && fmi_version != 3) {
         PyErr_SetString(PyExc_ValueError, "fmi_version must be 2 or 3");
         return NULL;
     }
-    f = PyObject_New(fast_call, fast_call_type);
+    if (on_error == Py_None) on_error = NULL;
+    if (on_error && !PyCallable_Check(on_error)) {
+        PyErr_SetString(PyExc_TypeError, "on_error must be callable or None");
+        return NULL;
+    }
+    f = PyObject_GC_New(fast_call, fast_call_type);
     if (!f) return NULL;
     f->fmi_version = fmi_version;
     f->fn = PyLong_AsVoidPtr(fn);
@@ -84,6 +131,9 @@ static fast_call *new_call(int fmi_version, PyObject *fn)
     f->n_vr = f->n_values = 0;
     f->flags[0] = f->flags[1] = f->flags[2] = NULL;
     f->last_time = NULL;
+    Py_XINCREF(on_error);
+    f->on_error = on_error;
+    PyObject_GC_Track((PyObject *)f);
     if (!f->fn) {
         Py_DECREF(f);
         if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "null function pointer");
@@ -104,20 +154,21 @@ static PyObject *bound(fast_call *f, PyMethodDef *def)
     return fn;
 }
 
-/* values_call(fmi_version, function, instance, vr_array, n_vr, values, n_values) */
+/* values_call(fmi_version, function, instance, vr_array, n_vr, values, n_values[, on_error]) */
 static PyObject *values_call(PyObject *module, PyObject *args)
 {
     int v;
-    PyObject *fn, *instance, *vr, *values;
+    PyObject *fn, *instance, *vr, *values, *on_error = NULL;
     Py_ssize_t n_vr, n_values;
     fast_call *f;
     (void)module;
-    if (!PyArg_ParseTuple(args, "iOOOnOn", &v, &fn, &instance, &vr, &n_vr, &values, &n_values)) return NULL;
+    if (!PyArg_ParseTuple(args, "iOOOnOn|O", &v, &fn, &instance, &vr, &n_vr, &values, &n_values, &on_error))
+        return NULL;
     if (n_vr < 0 || n_values < 0) {
         PyErr_SetString(PyExc_ValueError, "negative count");
         return NULL;
     }
-    if (!(f = new_call(v, fn))) return NULL;
+    if (!(f = new_call(v, fn, on_error))) return NULL;
     f->instance = PyLong_AsVoidPtr(instance);
     f->vr = (const unsigned int *)PyLong_AsVoidPtr(vr);
     f->values = PyLong_AsVoidPtr(values);
@@ -126,19 +177,19 @@ static PyObject *values_call(PyObject *module, PyObject *args)
     return bound(f, &values_def);
 }
 
-/* step_call(fmi_version, function, instance[, flag0, flag1, flag2, last_time]) */
+/* step_call(fmi_version, function, instance, on_error[, flag0, flag1, flag2, last_time]) */
 static PyObject *step_call(PyObject *module, PyObject *args)
 {
     int v;
-    PyObject *fn, *instance, *a = NULL, *b = NULL, *c = NULL, *d = NULL;
+    PyObject *fn, *instance, *on_error, *a = NULL, *b = NULL, *c = NULL, *d = NULL;
     fast_call *f;
     (void)module;
-    if (!PyArg_ParseTuple(args, "iOO|OOOO", &v, &fn, &instance, &a, &b, &c, &d)) return NULL;
+    if (!PyArg_ParseTuple(args, "iOOO|OOOO", &v, &fn, &instance, &on_error, &a, &b, &c, &d)) return NULL;
     if (v == 3 && !(a && b && c && d)) {
         PyErr_SetString(PyExc_TypeError, "an FMI 3 doStep needs the addresses of its three flags and last time");
         return NULL;
     }
-    if (!(f = new_call(v, fn))) return NULL;
+    if (!(f = new_call(v, fn, on_error))) return NULL;
     f->instance = PyLong_AsVoidPtr(instance);
     if (v == 3 && !PyErr_Occurred()) {
         f->flags[0] = (bool *)PyLong_AsVoidPtr(a);
@@ -155,9 +206,14 @@ static PyMethodDef module_methods[] = {
     { NULL, NULL, 0, NULL },
 };
 
-static PyType_Slot fast_call_slots[] = { { 0, NULL } };
-static PyType_Spec fast_call_spec = { "_uvcosim_fmi_fastcall.FastCall", sizeof(fast_call), 0, Py_TPFLAGS_DEFAULT,
-                                      fast_call_slots };
+static PyType_Slot fast_call_slots[] = {
+    { Py_tp_traverse, (void *)fast_call_traverse },
+    { Py_tp_clear, (void *)fast_call_clear },
+    { Py_tp_dealloc, (void *)fast_call_dealloc },
+    { 0, NULL },
+};
+static PyType_Spec fast_call_spec = { "_uvcosim_fmi_fastcall.FastCall", sizeof(fast_call), 0,
+                                      Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC, fast_call_slots };
 
 static struct PyModuleDef module_def = {
     PyModuleDef_HEAD_INIT, "_uvcosim_fmi_fastcall", NULL, -1, module_methods, NULL, NULL, NULL, NULL

@@ -655,7 +655,7 @@ class FmuSlave(Slave):
             by_type.setdefault(self._accessor(fp)[0], []).append(fp)
         self._out_view: dict[str, Any] = {}
         self._strings: list[tuple] = []
-        getters = []
+        getters, getter_args = [], []
         names = []
         for type_name, ports in by_type.items():
             vrs = [vr for fp in ports for vr in fp.vrs]
@@ -675,17 +675,17 @@ class FmuSlave(Slave):
                 view.flags.writeable = False  # get_output's callers must not modify it
                 self._out_view[fp.port.name] = view
                 offset += fp.port.size
-            getters.append(self._values_call(function, vr_array, buffer))
+            getter_args.append((function, vr_array, buffer))
+            getters.append(self._values_call(*getter_args[-1]))
             names.append(f"fmi{v}Get{type_name}")
+        self.get_output = self._out_view.__getitem__  # the hot path: no Python frame per read
         if len(getters) == 1:  # the common case (the plant): one call, no loop
             self._get_outputs = getters[0]
             self._get_names = names
-            if not self._strings:  # the hot path binds this instance's own update_outputs
-                def update_outputs(t, get=getters[0], fail=self._fail, function=names[0]):
-                    status = get()
-                    if status > 1:
-                        raise fail(function, status)
-                self.update_outputs = update_outputs
+            if not self._strings:  # the hot path binds this instance's own update_outputs(t)
+                def failed(status, fail=self._fail, function=names[0]):
+                    raise fail(function, status)
+                self.update_outputs = self._values_call(*getter_args[0], keep=False, on_error=failed)
         else:
             self._get_outputs = None
             self._getters = list(zip(getters, names))
@@ -707,35 +707,42 @@ class FmuSlave(Slave):
             from fmpy.fmi3 import fmi3Boolean, fmi3Float64
             self._fmu3_flags = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
         self._do_step = self._step_call(functions[self._step_name])
-        if v == 2:
-            def do_step(t, h, f=self._do_step, failed=self._step_failed):
-                status = f(t, h)
-                if status > 1:
-                    failed(status, t)
-            self.do_step = do_step  # the hot path: this instance's own do_step
+        if v == 2:  # the hot path: this instance's own do_step(t, h), checking its status
+            self.do_step = self._step_call(functions[self._step_name], on_error=self._step_failed)
 
-    def _values_call(self, function, vr_array, values: np.ndarray, keep: bool = True):
-        """A callable without arguments: ``function(instance, vr_array, n, values[, n_values])``
-        (an fmiNGetX or fmiNSetX of fmpy's), returning the FMI status. ``keep``: hold ``vr_array``
+    def _values_call(self, function, vr_array, values: np.ndarray, keep: bool = True, on_error=None):
+        """A callable: ``function(instance, vr_array, n, values[, n_values])`` (an fmiNGetX or
+        fmiNSetX of fmpy's). It returns the FMI status; with ``on_error`` it takes any arguments,
+        returns None on ok or warning and ``on_error(status)`` else. ``keep``: hold ``vr_array``
         and ``values`` here (else the caller holds them as long as the callable)."""
         if keep:
             self._keep += [vr_array, values]
         address, n_vr, n_values = values.ctypes.data, len(vr_array), values.size
         if self._fast is not None:
             return self._fast.values_call(self.fmi_version, ctypes.cast(function, ctypes.c_void_p).value,
-                                          self._component.value, ctypes.addressof(vr_array), n_vr, address, n_values)
+                                          self._component.value, ctypes.addressof(vr_array), n_vr, address, n_values,
+                                          on_error)
         tail = () if self.fmi_version == 2 else (ctypes.c_size_t(n_values),)
-        return functools.partial(_raw_function(function), self._component, vr_array, ctypes.c_size_t(n_vr),
+        call = functools.partial(_raw_function(function), self._component, vr_array, ctypes.c_size_t(n_vr),
                                  ctypes.c_void_p(address), *tail)
+        if on_error is None:
+            return call
 
-    def _step_call(self, function):
+        def checked(*_, call=call):
+            status = call()
+            if status > 1:
+                return on_error(status)
+        return checked
+
+    def _step_call(self, function, on_error=None):
         """A callable ``(t, h)``: fmi2DoStep(instance, t, h, true) or fmi3DoStep with this instance's
-        flags, returning the FMI status."""
+        flags. It returns the FMI status; with ``on_error``, None on ok or warning and
+        ``on_error(status, t)`` else."""
         v3 = self.fmi_version == 3
         flags = self._fmu3_flags if v3 else []
         if self._fast is not None:
             return self._fast.step_call(self.fmi_version, ctypes.cast(function, ctypes.c_void_p).value,
-                                        self._component.value, *(ctypes.addressof(f) for f in flags))
+                                        self._component.value, on_error, *(ctypes.addressof(f) for f in flags))
         # without argtypes ctypes converts no float: t and h go through two c_double (.value takes any real)
         t_arg, h_arg = ctypes.c_double(), ctypes.c_double()
         if v3:
@@ -748,7 +755,11 @@ class FmuSlave(Slave):
         def call(t, h):
             t_arg.value = t
             h_arg.value = h
-            return step()
+            status = step()
+            if on_error is None:
+                return status
+            if status > 1:
+                return on_error(status, t)
         return call
 
     def set_input(self, name: str, value: np.ndarray) -> None:

@@ -118,3 +118,31 @@ def test_fastcall_is_used_where_it_builds(fmu2):
         assert type(slave._do_step).__name__ == "builtin_function_or_method"
     finally:
         slave.terminate()
+
+
+def test_a_terminated_slave_is_freed(binding, fmu2):
+    """The bound calls refer back to the slave (their error handlers): the cycle must be collectable."""
+    import gc
+    import weakref
+    slave = FmuSlave("plant", fmu2)
+    slave.setup(0.0)
+    slave.update_outputs(0.0)
+    slave.do_step(0.0, 1e-3)
+    slave.terminate()
+    ref = weakref.ref(slave)
+    del slave
+    gc.collect()
+    assert ref() is None
+
+
+def test_get_errors_keep_their_messages(binding):
+    """A controller FMU computes its outputs in fmi2GetReal: a singular pose fails there."""
+    from cosim import registry
+    slave = FmuSlave("controller", registry.fmu_path("builtin:RegionTrackingController"))
+    slave.setup(0.0)
+    try:
+        slave.set_input("eta_meas", np.array([0.0, 0.0, 0.0, 0.0, np.pi / 2, 0.0]))
+        with pytest.raises(SlaveError, match=r"fmi2GetReal returned error; FMU log: \[error\] .*pitch"):
+            slave.update_outputs(0.0)
+    finally:
+        slave.terminate()
