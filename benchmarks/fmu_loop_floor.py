@@ -160,8 +160,9 @@ def _callgrind(cmd: list[str], out: Path) -> dict[str, int]:
     costs: dict[str, int] = {}
     for line in text.splitlines():
         m = re.match(r"^\s*([\d,]+)\s+\(.*?\)\s+(\S.*?)\s*$", line) or re.match(r"^\s*([\d,]+)\s+(\S.*?)\s*$", line)
-        if m and ":" in m[2]:
-            costs[m[2]] = costs.get(m[2], 0) + int(m[1].replace(",", ""))
+        if m and ":" in m[2]:  # 'file:function [object]': by name (the object shown varies between runs)
+            key = m[2].partition(" [")[0]
+            costs[key] = costs.get(key, 0) + int(m[1].replace(",", ""))
         if "PROGRAM TOTALS" in line:
             costs["TOTAL"] = int(line.split()[0].replace(",", ""))
     return costs
@@ -224,7 +225,7 @@ def main() -> None:
                  ("controller evaluate", ":uvn_controller_evaluate"), ("trajectory", ":uvn_trajectory_evaluate"),
                  ("ctypes calls", "callproc.c:_ctypes_callproc"), ("fastcall calls", ":call_values")]
         for label, (_, per) in results.items():
-            found = {n: sum(v for k, v in per.items() if k.split(" [")[0].endswith(suffix)) for n, suffix in names}
+            found = {n: sum(v for k, v in per.items() if k.endswith(suffix)) for n, suffix in names}
             print(f"  {label}: " + ", ".join(f"{n} {v:.0f}" for n, v in found.items() if v))
 
 if __name__ == "__main__":

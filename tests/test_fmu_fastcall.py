@@ -146,3 +146,13 @@ def test_get_errors_keep_their_messages(binding):
             slave.update_outputs(0.0)
     finally:
         slave.terminate()
+
+
+def test_fmi3_same_numbers_either_way(fmu3, monkeypatch):
+    if fmi_fastcall.module() is None:
+        pytest.skip("the fmi_fastcall extension cannot be built here")
+    thrust = np.linspace(-100.0, 250.0, 8)
+    fast = _run(fmu3, 40, lambda k: thrust * np.sin(1e-2 * k))
+    monkeypatch.setattr(fmi_fastcall, "_loaded", [None])
+    slow = _run(fmu3, 40, lambda k: thrust * np.sin(1e-2 * k))
+    assert np.array_equal(fast, slow) and np.all(np.isfinite(fast))
