@@ -4,8 +4,8 @@
  *
  * Why: through fmpy's ctypes functions a call cost about 10,000 instructions (argtypes checks,
  * argument packing, libffi), several times what most of these calls cost inside the FMUs; a
- * call of a builtin function bound here costs a few hundred (docs/component_set.md, "Speed of
- * the all-FMU loop"). Each callable holds the C function pointer and
+ * call of a builtin function bound here costs a few hundred (docs/component_set.md, "Speed side
+ * by side"). Each callable holds the C function pointer and
  * its fixed arguments (instance, value-reference array, counts, value buffer), all of them
  * addresses of memory the Python side keeps alive for as long as the callable; it returns the
  * FMI status as an int, which the caller checks (error messages stay in fmu_slave.py). The GIL

@@ -4,8 +4,8 @@ Why: per communication step the master makes one fmi2SetReal per connection, one
 and one fmi2DoStep per FMU (17 calls in ``builtin:proposed-fmu``). Through fmpy's ctypes
 functions each call cost about 10,000 instructions (argtypes checks, argument packing, libffi),
 more than most of these calls cost inside the FMUs; ``fmi_fastcall.c`` binds each call with its
-fixed arguments into a builtin callable of a few hundred (docs/component_set.md, "Speed of the
-all-FMU loop").
+fixed arguments into a builtin callable of a few hundred (docs/component_set.md, "Speed side
+by side").
 
 :func:`module` compiles ``fmi_fastcall.c`` with the system C compiler (``$CC``, else ``cc``,
 else ``gcc``) against this Python's headers into ``$UVCOSIM_NATIVE_DIR`` (else the per-user

@@ -19,7 +19,9 @@ Inputs are then set in step mode before the first ``doStep``; the outputs are re
 get call per output type per ``update_outputs`` (one getReal/getFloat64 for the plant) into
 preallocated buffers (``get_output`` returns a view of them),
 and inputs are set by value reference through preallocated ctypes arrays: no lookup by name
-during a run. Direct feedthrough comes from ModelStructure: an output listed with a
+during a run. Each of these calls is bound once with all its arguments (:mod:`cosim.fmi_fastcall`,
+else ctypes without fmpy's argtypes), and a connection's source array is handed to the FMU in
+place (docs/component_set.md, "Speed side by side"). Direct feedthrough comes from ModelStructure: an output listed with a
 ``dependencies`` attribute depends on the inputs among them; an output without that attribute
 depends on every input (FMI 2.0 section 2.2.8, FMI 3.0 section 2.4.8).
 
