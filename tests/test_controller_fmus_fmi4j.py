@@ -48,16 +48,20 @@ def case(model: str) -> dict:
     variables = md.modelVariables
     inputs = [v for v in variables if v.causality == "input"]
     outputs = [v for v in variables if v.causality == "output"]
-    reals, bools = [], []
+    reals, bools, strings = [], [], []
     for v in variables:
         if v.causality != "parameter":
             continue
-        if v.type == "Boolean":
+        if v.type == "String" and v.name == "path":  # the sinusoid parameters act only with path = 'sines'
+            strings.append((v.valueReference, "sines"))
+        elif v.type == "Boolean":
             bools.append((v.valueReference, v.start not in ("true", "1", True)))
         elif v.name.endswith("substep"):  # two RK4 sub-steps per 1 ms step instead of one
             reals.append((v.valueReference, 0.0005))
         elif v.name.endswith("offset[3]"):  # the path 0.5 m deeper
             reals.append((v.valueReference, float(v.start) - 0.5))
+        elif v.name in ("amplitude[1]", "omega[1]"):  # path = 'sines': x_d = 1 m sin(0.5 t) along x
+            reals.append((v.valueReference, 1.0 if v.name.startswith("amplitude") else 0.5))
     assert reals, f"{model}: no parameter to set"
     rng = np.random.default_rng(11)
     t = np.arange(STEPS + 1) * H
@@ -67,7 +71,8 @@ def case(model: str) -> dict:
         offset = [1.0, 1.0, -1.0][j % 6] if v.name.startswith(("eta_meas", "x1_hat", "x_d[")) and j % 6 < 3 else 0.0
         columns.append(offset + scale * np.sin(0.7 * t + j) + rng.normal(0.0, scale * 0.01, t.size))
     rows = np.stack(columns, axis=1) if columns else np.zeros((t.size, 0))
-    return {"fmu": fmu, "inputs": inputs, "outputs": outputs, "reals": reals, "bools": bools, "rows": rows}
+    return {"fmu": fmu, "inputs": inputs, "outputs": outputs, "reals": reals, "bools": bools, "strings": strings,
+            "rows": rows}
 
 
 def fmpy_run(c: dict, with_parameters: bool = True) -> np.ndarray:
@@ -85,6 +90,8 @@ def fmpy_run(c: dict, with_parameters: bool = True) -> np.ndarray:
                 s.setReal([vr], [value])
             for vr, value in c["bools"]:
                 s.setBoolean([vr], [value])
+            for vr, value in c["strings"]:
+                s.setString([vr], [value])
         s.exitInitializationMode()
         in_vr = [v.valueReference for v in c["inputs"]]
         out_vr = [v.valueReference for v in c["outputs"]]
@@ -113,6 +120,7 @@ def fmi4j_runs(tmp_path_factory):
         spec = [f"h {hexbits(H)}", f"steps {STEPS}", f"snapshot {SNAPSHOT}"]
         spec += [f"real {vr} {hexbits(value)}" for vr, value in c["reals"]]
         spec += [f"bool {vr} {'true' if value else 'false'}" for vr, value in c["bools"]]
+        spec += [f"string {vr} {value}" for vr, value in c["strings"]]
         spec += ["inputs " + " ".join(str(v.valueReference) for v in c["inputs"]),
                  "outputs " + " ".join(str(v.valueReference) for v in c["outputs"])]
         spec += ["row " + " ".join(hexbits(x) for x in row) for row in c["rows"]]

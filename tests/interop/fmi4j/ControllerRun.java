@@ -2,7 +2,7 @@
 // Usage: java -cp CLASSPATH ControllerRun.java FMU SPEC OUT [FMU SPEC OUT ...]
 //
 // SPEC is a text file, one item per line, every double as the hex of its IEEE-754 bits (exact):
-//   h HEX | steps N | snapshot M | real VR HEX | bool VR true|false (parameters, set in
+//   h HEX | steps N | snapshot M | real VR HEX | bool VR true|false | string VR TEXT (parameters, set in
 //   initialisation mode) | inputs VR... | outputs VR... | row HEX... (the inputs of point k, N + 1 rows)
 // At each point k = 0..N: write the inputs of k, read the outputs (a row of OUT), doStep(k h, h)
 // if k < N. After the run, the FMU state taken at point M (before its inputs are written) is set
@@ -64,6 +64,8 @@ public class ControllerRun {
         List<long[]> realVr = new ArrayList<>(), boolVr = new ArrayList<>();
         List<Double> realValue = new ArrayList<>();
         List<Boolean> boolValue = new ArrayList<>();
+        List<long[]> stringVr = new ArrayList<>();
+        List<String> stringValue = new ArrayList<>();
         List<double[]> rowsIn = new ArrayList<>();
         for (String line : Files.readAllLines(new File(specPath).toPath())) {
             String[] f = line.trim().split("\\s+");
@@ -73,6 +75,7 @@ public class ControllerRun {
                 case "snapshot": snapshot = Integer.parseInt(f[1]); break;
                 case "real": realVr.add(new long[] {Long.parseLong(f[1])}); realValue.add(bits(f[2])); break;
                 case "bool": boolVr.add(new long[] {Long.parseLong(f[1])}); boolValue.add(Boolean.parseBoolean(f[2])); break;
+                case "string": stringVr.add(new long[] {Long.parseLong(f[1])}); stringValue.add(f[2]); break;
                 case "inputs": in = vrs(f); break;
                 case "outputs": out = vrs(f); break;
                 case "row": {
@@ -100,6 +103,9 @@ public class ControllerRun {
         for (int i = 0; i < boolVr.size(); i++) {
             boolean[] padded = {boolValue.get(i), false, false, false};
             checkStatus(s.writeBoolean(boolVr.get(i), padded), "writeBoolean parameter " + boolVr.get(i)[0]);
+        }
+        for (int i = 0; i < stringVr.size(); i++) {
+            checkStatus(s.writeString(stringVr.get(i), new String[] {stringValue.get(i)}), "writeString parameter " + stringVr.get(i)[0]);
         }
         check(s.exitInitializationMode(), s, "exitInitializationMode");
         double[][] first = new double[steps + 1][];
