@@ -39,6 +39,19 @@ known latency, rounded to whole communication steps; latency 0 with a fix at eve
 paper's observer bit for bit (tested). A fix older than the run (t_k - latency < t0) goes back to
 t0. The history covers ``latency`` + 2 steps (a 0.3 s latency at 1 ms: 302 states of 24 numbers).
 
+**Injection for sparse fixes** (``injection = "linear"``, what the variant uses under acoustic sensing).
+The terms f1, f2 of (9) were designed for a continuous Delta1 that crosses zero: sign(Delta1),
+sig(Delta1, 1/3), the integral q1 = int sig(Delta1, 1/2) and the Nussbaum pushes p(t)(a N(xi) - 1)
+average out as Delta1 chatters around 0. With point 1's predictor, Delta1 after a fix is one decaying
+pulse of one sign, so they integrate into biases instead (k5 sign(Delta1) alone adds k5 T = 0.25 m/s
+to v_hat per 0.5 s interval; without noise we measured velocity-estimate biases of 0.3-0.4 m/s and divergence in
+12 s with them), and the linear k2 = 10 of f1 (eta-form gains 14.4 and 30.7, poles -2.6 and -11.8)
+consumes each fix's innovation in about 0.1 s, passing the fix's noise almost whole into v_hat
+(tuning seeds 101 and 102, not among the evaluation seeds 1-50: divergence at 33 s and 27 s with it,
+none over 45 s without). "linear" sets f1 = f2 = 0: (7) with L1, L2 alone, the Luenberger observer of
+section 4.2 (poles -2.18 +- 0.95j, A0 Hurwitz as Lemma 2 requires), which spreads each fix's
+innovation over about one sample interval (time constant 0.46 s). The paper's setting is the default.
+
 What this does not do: the prediction carries the observer's model, x_ddot = E(w) u + F_hat, over
 the latency and the sample interval; the unknown part of the dynamics that F_hat has not learnt
 acts over that time unobserved, so the estimate is as good as the model over 0.3-0.8 s, not
@@ -56,22 +69,22 @@ from .nussbaum_observer import NussbaumObserver
 
 
 INJECTIONS = ("paper", "linear")
-# the gains of (9) that "linear" sets to zero: the integral k0 q1, the fractional powers k1, k3, the
-# sign term k5, the f2 gain (T1^2 + 1) P1/P2 of sig(Delta1, alpha) and the Nussbaum gain p(t)
-_NONLINEAR = ("k0", "k1", "k3", "k5")
+# the gains of (9) that "linear" sets to zero, i.e. f1 = f2 = 0: the integral k0 q1, the powers k1, k3,
+# the linear k2, the sign term k5, the f2 gain (T1^2 + 1) P1/P2 of sig(Delta1, alpha), the Nussbaum gain p(t)
+_F1_F2 = ("k0", "k1", "k2", "k3", "k5")
 
 
 def _linear_injection(kernel) -> None:
-    """Zero the nonlinear injection of (9) in the kernel (C parameter struct or Python tuples); f1 keeps k2 Delta1."""
+    """f1 = f2 = 0 in the kernel (C parameter struct or Python tuples): (7) with its Luenberger gains L1, L2 alone."""
     if kernel.backend == "c":
         P = kernel._params
-        for name in _NONLINEAR:
+        for name in _F1_F2:
             setattr(P, name, 0.0)
         P.f2_gain[:] = [0.0] * 6
         P.p0, P.p_tau = 0.0, math.inf  # p(t) = 0 + tanh(t / inf) = 0
     else:
         shared = list(kernel._shared)
-        for k in (3, 4, 6, 8):  # k0, k1, k3, k5 in (alpha, g1, g2, k0, k1, k2, k3, k4, k5, k6, a1, a2)
+        for k in (3, 4, 5, 6, 8):  # k0, k1, k2, k3, k5 in (alpha, g1, g2, k0, k1, k2, k3, k4, k5, k6, a1, a2)
             shared[k] = 0.0
         kernel._shared = tuple(shared)
         kernel._dof_gains = [(T1, L1, L2, 0.0) for T1, L1, L2, _ in kernel._dof_gains]
@@ -87,8 +100,8 @@ class DelayedFixObserver(NussbaumObserver):
                                                          "t - latency (rounded to communication steps; 0: the paper's "
                                                          "observer when a fix comes at every point)"),
         Parameter("injection", "paper", description="'paper': the output injection of (7), (9), (10) as printed; 'linear': "
-                                                     "only its linear part (L1 + k2, L2 + T1 (L1 + k2)), for sparse fixes "
-                                                     "(module docstring)"),
+                                                     "f1 = f2 = 0, (7) with its Luenberger gains L1, L2 alone, for sparse "
+                                                     "fixes (module docstring)"),
     ]
     # x1_hat and x2_hat at t_k already contain a fix delivered at t_k (re-processed in evaluate)
     FEEDTHROUGH = {name: ["eta_meas"] for name in ("x1_hat", "x2_hat", "eta_dot_hat", "nu_hat", "xi_1", "xi_2",

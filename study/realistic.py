@@ -6,15 +6,16 @@ kept and its CSV files deleted (a 200 s run at 1 ms writes about 100 MB). Result
 ``DIR/sweep.json`` (each run's ``run.log`` stays in ``DIR/<run>/``): one entry per run (the overrides and the metrics that matter) and a summary
 with 95 % Wilson score intervals for the share of runs whose true error stayed inside the band.
 
-    python -m study.realistic seeds --system noise_aware --noise --sensing acoustic \\
-        --set controller.noise_margin=0.225 --set controller.prediction=0.55 --seeds 1-50 --tf 60 --out DIR
+    python -m study.realistic seeds --system noise_aware --noise --sensing acoustic --seeds 1-50 --tf 60 --out DIR
     python -m study.realistic latency --system proposed --latencies 0,0.1,0.2,0.3,0.5,1.0 --tf 40 --out DIR
 
 Sensing (plant parameters; docs/realistic_loop.md says where the figures come from):
 
 * ``ideal``: the paper's sensor, a new pose at every communication point, no latency;
 * ``acoustic``: an acoustic (USBL-class) positioning fix at 2 Hz delivered 0.3 s late
-  (``sensor_period = 0.5``, ``sensor_latency = 0.3``).
+  (``sensor_period = 0.5``, ``sensor_latency = 0.3``). A system whose slave ``observer`` is the
+  delayed-fix observer (the variant's, ``noise_aware``) is also given ``observer.latency = 0.3`` and
+  ``observer.injection = "linear"`` (:func:`sensing_overrides`; ``--set`` overrides them).
 
 Wilson score interval for k successes in n trials at z = 1.96 (Wilson 1927):
 ``(p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n)``, p = k/n.
@@ -32,6 +33,10 @@ from pathlib import Path
 
 SYSTEMS_DIR = Path(__file__).resolve().parent / "systems"
 SENSING = {"ideal": {}, "acoustic": {"plant.sensor_period": "0.5", "plant.sensor_latency": "0.3"}}
+# what a system whose observer is the delayed-fix observer (the variant's) is told of the sensor:
+# its latency, and the linear injection for sparse fixes (controllers/delayed_fix_observer.py)
+DELAYED_FIX_OBSERVER = "controllers.delayed_fix_observer:DelayedFixObserver"
+SENSING_OBSERVER = {"ideal": {}, "acoustic": {"observer.latency": "0.3", "observer.injection": '"linear"'}}
 KEEP = ("region_reachable_true", "region_reachable_measured", "worst_ratio_true", "worst_ratio_time",
         "worst_ratio_axis", "violating_samples_true", "energy_N2s", "chattering_tv_N", "energy_after_1s_N2s",
         "max_abs_u_N", "samples_above_thrust_max", "finite", "not_finite_reason", "completed", "band_is_paper",
@@ -49,8 +54,23 @@ def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, (centre - half) / (1 + z * z / n)), min(1.0, (centre + half) / (1 + z * z / n)))
 
 
+def system_path(system: str) -> Path:
+    return Path(system) if system.endswith(".toml") else SYSTEMS_DIR / f"{system}.toml"
+
+
+def sensing_overrides(system: str, sensing: str) -> dict[str, str]:
+    """The plant's sensor parameters of ``sensing``, and, for a system whose slave ``observer`` is the
+    delayed-fix observer, the same sensor's latency and the injection it needs (``SENSING_OBSERVER``)."""
+    import tomllib
+    sets = dict(SENSING[sensing])
+    slaves = tomllib.loads(system_path(system).read_text()).get("slaves", {})
+    if slaves.get("observer", {}).get("python") == DELAYED_FIX_OBSERVER:
+        sets.update(SENSING_OBSERVER[sensing])
+    return sets
+
+
 def run_command(system: str, out_dir: Path, tf: float, sets: dict[str, str]) -> list[str]:
-    path = Path(system) if system.endswith(".toml") else SYSTEMS_DIR / f"{system}.toml"
+    path = system_path(system)
     cmd = [sys.executable, "-m", "cosim.cli", "run", str(path), "--output-dir", str(out_dir), "--stop-time", repr(tf),
            "--no-progress"]
     for key, value in sets.items():
@@ -160,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    base = {"plant.noise_enabled": "true" if args.noise else "false", **SENSING[args.sensing], **_sets(args.set)}
+    base = {"plant.noise_enabled": "true" if args.noise else "false", **sensing_overrides(args.system, args.sensing), **_sets(args.set)}
     runs = []
     if args.command == "seeds":
         for seed in _seeds(args.seeds):
