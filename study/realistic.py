@@ -14,8 +14,8 @@ Sensing (plant parameters; docs/realistic_loop.md says where the figures come fr
 * ``ideal``: the paper's sensor, a new pose at every communication point, no latency;
 * ``acoustic``: an acoustic (USBL-class) positioning fix at 2 Hz delivered 0.3 s late
   (``sensor_period = 0.5``, ``sensor_latency = 0.3``). A system whose slave ``observer`` is the
-  delayed-fix observer (the variant's, ``noise_aware``) is also given ``observer.latency = 0.3`` and
-  ``observer.injection = "linear"`` (:func:`sensing_overrides`; ``--set`` overrides them).
+  delayed-fix observer (the variant's, ``noise_aware``) is also given ``observer.latency = 0.3``, the
+  linear injection and the acoustic tuning (``SENSING_OBSERVER``; ``--set`` overrides them).
 
 Wilson score interval for k successes in n trials at z = 1.96 (Wilson 1927):
 ``(p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n)``, p = k/n.
@@ -33,10 +33,13 @@ from pathlib import Path
 
 SYSTEMS_DIR = Path(__file__).resolve().parent / "systems"
 SENSING = {"ideal": {}, "acoustic": {"plant.sensor_period": "0.5", "plant.sensor_latency": "0.3"}}
-# what a system whose observer is the delayed-fix observer (the variant's) is told of the sensor:
-# its latency, and the linear injection for sparse fixes (controllers/delayed_fix_observer.py)
+# what a system whose observer is the delayed-fix observer (the variant's) is told of the sensor: its
+# latency, the linear injection for sparse fixes (controllers/delayed_fix_observer.py), and the acoustic
+# tuning chosen on noise seeds 101 and 102 (docs/realistic_loop.md): the paper's observer gain L1 and no
+# barrier margin (every margin tried, and the slower L1 = 3 of the noise tuning, diverged there)
 DELAYED_FIX_OBSERVER = "controllers.delayed_fix_observer:DelayedFixObserver"
-SENSING_OBSERVER = {"ideal": {}, "acoustic": {"observer.latency": "0.3", "observer.injection": '"linear"'}}
+SENSING_OBSERVER = {"ideal": {}, "acoustic": {"observer.latency": "0.3", "observer.injection": '"linear"',
+                                              "observer.L1": "4.365", "controller.noise_margin": "0"}}
 KEEP = ("region_reachable_true", "region_reachable_measured", "worst_ratio_true", "worst_ratio_time",
         "worst_ratio_axis", "violating_samples_true", "energy_N2s", "chattering_tv_N", "energy_after_1s_N2s",
         "max_abs_u_N", "samples_above_thrust_max", "finite", "not_finite_reason", "completed", "band_is_paper",

@@ -37,7 +37,7 @@ def test_acoustic_sensing_sets_the_plant_sensor():
 def test_acoustic_sensing_tells_the_variant_observer_its_latency_and_no_other_observer():
     variant = realistic.sensing_overrides("noise_aware", "acoustic")
     assert variant == {"plant.sensor_period": "0.5", "plant.sensor_latency": "0.3", "observer.latency": "0.3",
-                       "observer.injection": '"linear"'}
+                       "observer.injection": '"linear"', "observer.L1": "4.365", "controller.noise_margin": "0"}
     assert variant["observer.latency"] == variant["plant.sensor_latency"]  # one sensor, one latency
     # the paper's controller keeps the paper's observer, which has no such parameters
     assert realistic.sensing_overrides("proposed", "acoustic") == realistic.SENSING["acoustic"]
