@@ -36,7 +36,7 @@ SENSING = {"ideal": {}, "acoustic": {"plant.sensor_period": "0.5", "plant.sensor
 # what a system whose observer is the delayed-fix observer (the variant's) is told of the sensor: its
 # latency, the linear injection for sparse fixes (controllers/delayed_fix_observer.py), and the acoustic
 # tuning chosen on noise seeds 101 and 102 (docs/realistic_loop.md): the paper's observer gain L1 and no
-# barrier margin (every margin tried, and the slower L1 = 3 of the noise tuning, diverged there)
+# barrier margin (with every margin tried, and with L1 = 3, the loop diverged there)
 DELAYED_FIX_OBSERVER = "controllers.delayed_fix_observer:DelayedFixObserver"
 SENSING_OBSERVER = {"ideal": {}, "acoustic": {"observer.latency": "0.3", "observer.injection": '"linear"',
                                               "observer.L1": "4.365", "controller.noise_margin": "0"}}

@@ -128,3 +128,18 @@ def test_linear_injection_is_the_same_on_both_kernels():
     for (x1a, va), (x1b, vb) in zip(a, b):
         np.testing.assert_allclose(x1a, x1b, rtol=0, atol=1e-9)
         np.testing.assert_allclose(va, vb, rtol=0, atol=1e-9)
+
+
+def test_the_variant_system_runs_with_the_acoustic_sensor_and_re_processes_its_fixes(tmp_path):
+    import json
+
+    from cosim.run_cli import run_main
+    from study import realistic
+    sets = [f"{k}={v}" for k, v in realistic.sensing_overrides("noise_aware", "acoustic").items()]
+    args = [str(realistic.system_path("noise_aware")), "--stop-time", "1.2", "-o", str(tmp_path), "--no-progress"]
+    assert run_main(args + [x for s in sets for x in ("--set", s)]) == 0
+    meta = json.loads(next(tmp_path.glob("*.meta.json")).read_text())
+    observer = meta["fmus"]["observer"]
+    assert observer["latency_s"] == 0.3
+    # samples at 0, 0.5 s delivered at 0.3, 0.8 s; the first shows eta0 again (noise off), so it is no change
+    assert observer["fixes"] == 1
