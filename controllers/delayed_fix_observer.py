@@ -24,7 +24,7 @@ feeds them, in place of eta_meas, an output w(t) that is right at every instant:
    IEEE CDC; the observer-predictor of Kazantzis and Wright 2005, "Nonlinear observer design in
    the presence of delayed output measurements", Systems and Control Letters 54(9); and Smith's
    predictor, Smith 1957, whose model carries the plant over the delay with the inputs actually
-   applied). The observer keeps a ring of its own state, w and the inputs it integrated (u and
+   applied). The observer keeps a ring of its own state and of the inputs it integrated (u and
    F_hat, held per communication step as the plant and observer held them) over the last
    ``latency`` seconds. When a fix y arrives at t_k it describes t_s = t_k - latency: the observer
    goes back to its stored state at t_s, sets w(t_s) = y (point 1's reset, at the fix's own time),
@@ -39,7 +39,7 @@ known latency, rounded to whole communication steps; latency 0 with a fix at eve
 paper's observer bit for bit (tested). A fix older than the run (t_k - latency < t0) goes back to
 t0. The history covers ``latency`` + 2 steps (a 0.3 s latency at 1 ms: 302 states of 24 numbers).
 
-**Injection for sparse fixes** (``injection = "linear"``, what the variant uses under acoustic sensing).
+**Injection for sparse fixes** (``injection = "linear"``: the variant under acoustic sensing; an option under noise).
 The terms f1, f2 of (9) were designed for a continuous Delta1 that crosses zero: sign(Delta1),
 sig(Delta1, 1/3), the integral q1 = int sig(Delta1, 1/2) and the Nussbaum pushes p(t)(a N(xi) - 1)
 average out as Delta1 chatters around 0. With point 1's predictor, Delta1 after a fix is one decaying
