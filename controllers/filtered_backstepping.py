@@ -223,6 +223,12 @@ class FilteredBacksteppingSlave(KernelSlave):
         super().set_input(name, value)
         self._evaluated = None  # a new input value: what evaluate computed is stale
 
+    def input_buffer(self, name):
+        """The input's array on the C kernel, which keeps nothing between evaluate and advance, so
+        the master may copy into it without a call; None on any other kernel (the Python kernel's
+        cache of evaluate(t), which ``set_input`` drops; a kernel wrapped by a subclass)."""
+        return self.inp[name] if type(self._kernel) is FilteredBacksteppingCKernel else None
+
     def metadata(self) -> dict:
         """The backend (:meth:`KernelSlave.metadata`) and the performance band in force (eq. 51):
         ``band`` = {rho_0, rho_inf, mu_rho, eps1}, six values each [m, rad; 1/s for mu_rho], so that

@@ -202,3 +202,32 @@ def test_D8_literal_sign_diverges_corrected_sign_converges():
     assert np.abs(eta).max() < 0.1 + 0.01  # settles at the dead-zone edge eps1 = 0.1 (spec 6.4)
     ratio, violations, t, _ = linear_loop(RegionTrackingController("ctl", ff_sign="paper"))
     assert ratio.max() > 10 and violations > 0 and t < 3.0, (ratio.max(), violations, t)
+
+
+def test_the_master_copies_into_the_inputs_in_place_only_on_the_c_kernel():
+    """The C kernel keeps nothing between evaluate and advance, so its input arrays are offered to the
+    master for in-place copies; the Python kernel caches evaluate(t) for advance(t) and needs
+    set_input to drop that cache, so it offers none. Both give the same step after an input changes
+    between evaluate and advance (the case the cache must not get wrong)."""
+    rng = np.random.default_rng(5)
+    x1h = ETA + rng.normal(0, 0.02, 6)
+    x2h = -2.5 * ETA + rng.normal(0, 0.1, 6)
+    results = {}
+    for backend in ("c", "python"):
+        ctl = make(backend=backend)
+        buffers = {name: ctl.input_buffer(name) for name in ("eta_meas", "x1_hat", "x2_hat", "x_d", "x_d_dot")}
+        if backend == "c":
+            assert all(buffers[name] is ctl.inp[name] for name in buffers)
+        else:
+            assert all(b is None for b in buffers.values())
+        set_inputs(ctl, ETA, x1h, x2h)
+        ctl.update_outputs(0.0)
+        changed = x2h + 0.05
+        if backend == "c":
+            buffers["x2_hat"][...] = changed  # what the master's direct copy does
+        else:
+            ctl.set_input("x2_hat", changed)
+        ctl.do_step(0.0, 0.001)
+        ctl.update_outputs(0.001)
+        results[backend] = ctl.get_output("u").copy()
+    np.testing.assert_allclose(results["c"], results["python"], rtol=1e-12, atol=1e-9)
