@@ -9,6 +9,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from fmu_plant.testing import open_plant
+from fmu_state_support import expect_error
 
 U = np.array([300.0, -200, 100, 50, 400, -300, 200, -100])
 NOISY = {"current_enabled": True, "noise_enabled": True}
@@ -97,17 +98,6 @@ def test_two_instances_in_one_process_are_independent():
         a.fmu.setFMUstate(stale)
     a.close()
     b.close()
-
-
-def expect_error(plant, action, *fragments):
-    """action() must fail with an FMI error whose log message names every fragment."""
-    plant.messages.clear()
-    with pytest.raises(FMICallException):
-        action()
-    text = " | ".join(plant.errors())
-    for frag in fragments:
-        assert frag in text, f"{frag!r} not in log: {text!r}"
-    return text
 
 
 @pytest.mark.parametrize("fmi_version", [2, 3])

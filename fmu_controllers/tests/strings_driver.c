@@ -21,33 +21,7 @@
 #define ERROR fmi3Error
 #endif
 
-#define EXPECT(cond)                                           \
-    do {                                                       \
-        if (!(cond)) {                                         \
-            fprintf(stderr, "line %d: %s\n", __LINE__, #cond); \
-            return 1;                                          \
-        }                                                      \
-    } while (0)
-
-#if FMI_VERSION == 2
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...)
-{
-    (void)env;
-    (void)name;
-    (void)status;
-    (void)category;
-    (void)message;
-}
-#else
-static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message)
-{
-    (void)env;
-    (void)status;
-    (void)category;
-    (void)message;
-}
-#endif
+#include "../../fmu_plant/tests/driver_support.h"
 
 static char *filled(size_t n)
 {
@@ -76,22 +50,21 @@ int main(int argc, char **argv)
         return 2;
     }
 #if FMI_VERSION == 2
-#define SYM(name) name##TYPE *name = (name##TYPE *)dlsym(lib, #name)
-    SYM(fmi2Instantiate);
-    SYM(fmi2FreeInstance);
-    SYM(fmi2SetupExperiment);
-    SYM(fmi2EnterInitializationMode);
-    SYM(fmi2ExitInitializationMode);
-    SYM(fmi2DoStep);
-    SYM(fmi2GetString);
-    SYM(fmi2SetString);
-    SYM(fmi2GetFMUstate);
-    SYM(fmi2SetFMUstate);
-    SYM(fmi2FreeFMUstate);
-    SYM(fmi2SerializedFMUstateSize);
-    SYM(fmi2SerializeFMUstate);
-    SYM(fmi2DeSerializeFMUstate);
-    SYM(fmi2Terminate);
+    LOAD(fmi2Instantiate)
+    LOAD(fmi2FreeInstance)
+    LOAD(fmi2SetupExperiment)
+    LOAD(fmi2EnterInitializationMode)
+    LOAD(fmi2ExitInitializationMode)
+    LOAD(fmi2DoStep)
+    LOAD(fmi2GetString)
+    LOAD(fmi2SetString)
+    LOAD(fmi2GetFMUstate)
+    LOAD(fmi2SetFMUstate)
+    LOAD(fmi2FreeFMUstate)
+    LOAD(fmi2SerializedFMUstateSize)
+    LOAD(fmi2SerializeFMUstate)
+    LOAD(fmi2DeSerializeFMUstate)
+    LOAD(fmi2Terminate)
     fmi2CallbackFunctions cb = { logger, calloc, free, NULL, NULL };
 #define GET(vr, out)         fmi2GetString(c, &(vr), 1, &(out))
 #define SET(vr, text)        fmi2SetString(c, &(vr), 1, (const fmi2String[]){ (text) })
@@ -101,23 +74,21 @@ int main(int argc, char **argv)
 #define STATE_SIZE(s, n)     fmi2SerializedFMUstateSize(c, s, &(n))
 #define SERIALIZE(s, b, n)   fmi2SerializeFMUstate(c, s, (fmi2Byte *)(b), n)
 #define DESERIALIZE(b, n, s) fmi2DeSerializeFMUstate(c, (const fmi2Byte *)(b), n, &(s))
-    if (!fmi2Instantiate || !fmi2GetString || !fmi2SetString || !fmi2DeSerializeFMUstate) return 2;
 #else
-#define SYM(name)            name##TYPE *name = (name##TYPE *)dlsym(lib, #name)
-    SYM(fmi3InstantiateCoSimulation);
-    SYM(fmi3FreeInstance);
-    SYM(fmi3EnterInitializationMode);
-    SYM(fmi3ExitInitializationMode);
-    SYM(fmi3DoStep);
-    SYM(fmi3GetString);
-    SYM(fmi3SetString);
-    SYM(fmi3GetFMUState);
-    SYM(fmi3SetFMUState);
-    SYM(fmi3FreeFMUState);
-    SYM(fmi3SerializedFMUStateSize);
-    SYM(fmi3SerializeFMUState);
-    SYM(fmi3DeserializeFMUState);
-    SYM(fmi3Terminate);
+    LOAD(fmi3InstantiateCoSimulation)
+    LOAD(fmi3FreeInstance)
+    LOAD(fmi3EnterInitializationMode)
+    LOAD(fmi3ExitInitializationMode)
+    LOAD(fmi3DoStep)
+    LOAD(fmi3GetString)
+    LOAD(fmi3SetString)
+    LOAD(fmi3GetFMUState)
+    LOAD(fmi3SetFMUState)
+    LOAD(fmi3FreeFMUState)
+    LOAD(fmi3SerializedFMUStateSize)
+    LOAD(fmi3SerializeFMUState)
+    LOAD(fmi3DeserializeFMUState)
+    LOAD(fmi3Terminate)
 #define GET(vr, out)         fmi3GetString(c, &(vr), 1, &(out), 1)
 #define SET(vr, text)        fmi3SetString(c, &(vr), 1, (const fmi3String[]){ (text) }, 1)
 #define GET_STATE(s)         fmi3GetFMUState(c, &(s))
@@ -126,7 +97,6 @@ int main(int argc, char **argv)
 #define STATE_SIZE(s, n)     fmi3SerializedFMUStateSize(c, s, &(n))
 #define SERIALIZE(s, b, n)   fmi3SerializeFMUState(c, s, (fmi3Byte *)(b), n)
 #define DESERIALIZE(b, n, s) fmi3DeserializeFMUState(c, (const fmi3Byte *)(b), n, &(s))
-    if (!fmi3InstantiateCoSimulation || !fmi3GetString || !fmi3SetString || !fmi3DeserializeFMUState) return 2;
 #endif
     for (cycle = 0; cycle < cycles; cycle++) {
         const char *got = NULL, *start = NULL;

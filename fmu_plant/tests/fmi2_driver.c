@@ -9,29 +9,7 @@
 
 #include "fmi2Functions.h"
 
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...)
-{
-    (void)env;
-    (void)name;
-    (void)status;
-    (void)category;
-    (void)message;
-}
-
-#define LOAD(name)                                      \
-    name##TYPE *name = (name##TYPE *)dlsym(lib, #name); \
-    if (!name) {                                        \
-        fprintf(stderr, "missing %s\n", #name);         \
-        return 2;                                       \
-    }
-#define EXPECT(cond)                                           \
-    do {                                                       \
-        if (!(cond)) {                                         \
-            fprintf(stderr, "line %d: %s\n", __LINE__, #cond); \
-            return 1;                                          \
-        }                                                      \
-    } while (0)
+#include "driver_support.h"
 
 int main(int argc, char **argv)
 {

@@ -8,27 +8,7 @@
 
 #include "fmi3Functions.h"
 
-static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message)
-{
-    (void)env;
-    (void)status;
-    (void)category;
-    (void)message;
-}
-
-#define LOAD(name)                                      \
-    name##TYPE *name = (name##TYPE *)dlsym(lib, #name); \
-    if (!name) {                                        \
-        fprintf(stderr, "missing %s\n", #name);         \
-        return 2;                                       \
-    }
-#define EXPECT(cond)                                           \
-    do {                                                       \
-        if (!(cond)) {                                         \
-            fprintf(stderr, "line %d: %s\n", __LINE__, #cond); \
-            return 1;                                          \
-        }                                                      \
-    } while (0)
+#include "driver_support.h"
 
 int main(int argc, char **argv)
 {
