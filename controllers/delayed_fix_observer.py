@@ -227,11 +227,12 @@ class DelayedFixKernel:
         elif h != self._h:
             raise ValueError(f"{s.name}: communication step {h} s differs from the first ({self._h} s): the "
                              f"delayed-fix history needs a fixed step")
-        j = self._k % self._ring_X.shape[0]
-        self._ring_X[j] = np.asarray(self._inner.state, dtype=float).ravel()
-        self._ring_u[j] = self.inp["u"]
-        self._ring_F[j] = self.inp["F_hat"]
-        self._ring_t[j] = t
+        if self._lag:  # the history a late fix goes back to (latency 0: a fix never looks back)
+            j = self._k % self._ring_X.shape[0]
+            self._ring_X[j] = np.asarray(self._inner.state, dtype=float).ravel()
+            self._ring_u[j] = self.inp["u"]
+            self._ring_F[j] = self.inp["F_hat"]
+            self._ring_t[j] = t
         v0 = self._v_hat()
         self.inp["eta_meas"][:] = self._w
         self._inner.advance(t, h)
