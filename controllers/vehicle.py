@@ -196,15 +196,8 @@ def default_vehicle_file() -> Path:
 MAX_VEHICLE_FILE_BYTES = 16 << 20
 
 
-def load_vehicle(vehicle: str | Path = "", model: str = "truth") -> VehicleModel:
-    """Build the :class:`VehicleModel` from a vehicle file.
-
-    ``vehicle``: path of a JSON file in the format of ``fmu_plant/rexrov.json``; empty means that
-    file. ``model``: "truth" (full M_A) or "nominal" (the rounded diagonal M_A of
-    ``nominal_model_for_controllers``).
-    """
-    if model not in MODELS:
-        raise ValueError(f"model = {model!r}: expected one of {MODELS}")
+def _read_vehicle_file(vehicle: str | Path) -> tuple[dict, str, Path]:
+    """The parsed vehicle file (empty: the project's), the text naming it in errors, and its path."""
     path = Path(vehicle) if str(vehicle) else default_vehicle_file()
     where = f"vehicle file {str(path)!r}"
     try:
@@ -220,6 +213,19 @@ def load_vehicle(vehicle: str | Path = "", model: str = "truth") -> VehicleModel
         raise VehicleFileError(f"{where}: JSON nested too deeply") from None
     except (OSError, json.JSONDecodeError) as exc:
         raise VehicleFileError(f"{where}: cannot read it as JSON ({exc})") from None
+    return data, where, path
+
+
+def load_vehicle(vehicle: str | Path = "", model: str = "truth") -> VehicleModel:
+    """Build the :class:`VehicleModel` from a vehicle file.
+
+    ``vehicle``: path of a JSON file in the format of ``fmu_plant/rexrov.json``; empty means that
+    file. ``model``: "truth" (full M_A) or "nominal" (the rounded diagonal M_A of
+    ``nominal_model_for_controllers``).
+    """
+    if model not in MODELS:
+        raise ValueError(f"model = {model!r}: expected one of {MODELS}")
+    data, where, path = _read_vehicle_file(vehicle)
     m = float(_matrix(data, "m", (), where))
     if m <= 0:
         raise VehicleFileError(f"{where}: mass m = {m} must be positive")
@@ -251,3 +257,74 @@ def load_vehicle(vehicle: str | Path = "", model: str = "truth") -> VehicleModel
     M_inv = np.linalg.inv(M)
     return VehicleModel(M=M, M_inv=M_inv, B=B, B_pinv=B_pinv, BpM=B_pinv @ M, MinvB=M_inv @ B,
                         n_thrusters=B.shape[1], source=str(path), model=model)
+
+
+@dataclass(frozen=True)
+class Hydrodynamics:
+    """The rest of the vehicle's model (docs/plant.md, "Equations of motion"), for a model-based observer.
+
+    The paper's controllers know M and B alone (D1); :func:`load_hydrodynamics` gives what a
+    model-based state observer (:mod:`controllers.hydrodynamic_observer`) adds: the rigid-body and
+    added-mass matrices for the Coriolis terms, the damping and the restoring forces. ``model =
+    "nominal"`` takes the added mass and damping of ``nominal_model_for_controllers`` (the rounded
+    diagonal set UUV Simulator's model-based controllers use), "truth" the file's full ones. The
+    current is not part of it: an observer does not know the water's velocity.
+    """
+
+    vehicle: VehicleModel
+    M_RB: np.ndarray         # 6 x 6 (kg, kg m, kg m^2)
+    M_A_sym: np.ndarray      # symmetric part of the added mass used in C_A
+    D_lin: np.ndarray        # 6, N/(m/s) and N m/(rad/s)
+    D_quad: np.ndarray       # 6, N/(m/s)^2 and N m/(rad/s)^2
+    W: float                 # weight m g, N
+    Bu: float                # buoyancy rho g V, N
+    r_g: np.ndarray          # centre of gravity in the body frame, m
+    r_b: np.ndarray          # centre of buoyancy, m
+
+    def restoring(self, eta) -> np.ndarray:
+        """g(eta) of a submerged body (docs/plant.md), N and N m."""
+        cf, sf = math.cos(eta[3]), math.sin(eta[3])
+        ct, st = math.cos(eta[4]), math.sin(eta[4])
+        W, Bu = self.W, self.Bu
+        xg, yg, zg = self.r_g
+        xb, yb, zb = self.r_b
+        return np.array([(W - Bu) * st, -(W - Bu) * ct * sf, -(W - Bu) * ct * cf,
+                         -(yg * W - yb * Bu) * ct * cf + (zg * W - zb * Bu) * ct * sf,
+                         (zg * W - zb * Bu) * st + (xg * W - xb * Bu) * ct * cf,
+                         -(xg * W - xb * Bu) * ct * sf - (yg * W - yb * Bu) * st])
+
+    @staticmethod
+    def coriolis_times(Mx, v) -> np.ndarray:
+        """C(Mx, v) v with C = [[0, -S(a1)], [-S(a1), -S(a2)]], a = Mx v (docs/plant.md)."""
+        a = Mx @ v
+        a1, a2, v1, v2 = a[:3], a[3:], v[:3], v[3:]
+        return np.concatenate([-np.cross(a1, v2), -np.cross(a1, v1) - np.cross(a2, v2)])
+
+    def nu_dot(self, eta, nu, u) -> np.ndarray:
+        """M^-1 (B u - C_RB(nu) nu - C_A(nu) nu - D(nu) nu - g(eta)), the body acceleration without current."""
+        rhs = (self.vehicle.B @ u - self.coriolis_times(self.M_RB, nu) - self.coriolis_times(self.M_A_sym, nu)
+               - (self.D_lin + self.D_quad * np.abs(nu)) * nu - self.restoring(eta))
+        return self.vehicle.M_inv @ rhs
+
+
+def load_hydrodynamics(vehicle: str | Path = "", model: str = "nominal") -> Hydrodynamics:
+    """:class:`Hydrodynamics` of a vehicle file (empty: the project's RexROV) and model choice."""
+    base = load_vehicle(vehicle, model)
+    data, where, _ = _read_vehicle_file(vehicle)
+    m = float(_matrix(data, "m", (), where))
+    r_g = _matrix(data, "r_g", (3,), where)
+    M_RB = np.zeros((6, 6))
+    M_RB[:3, :3] = m * np.eye(3)
+    M_RB[:3, 3:] = -m * skew(r_g)
+    M_RB[3:, :3] = m * skew(r_g)
+    M_RB[3:, 3:] = _matrix(data, "I_b", (3, 3), where)
+    M_A = base.M - M_RB
+    source = data if model == "truth" else data.get("nominal_model_for_controllers", {})
+    where_d = where if model == "truth" else where + " [nominal_model_for_controllers]"
+    D_lin, D_quad = _matrix(source, "D_lin", (6,), where_d), _matrix(source, "D_quad", (6,), where_d)
+    if np.any(D_lin < 0) or np.any(D_quad < 0):
+        raise VehicleFileError(f"{where_d}: damping coefficients must be >= 0, got D_lin = {D_lin.tolist()}, "
+                               f"D_quad = {D_quad.tolist()}")
+    W, Bu = float(_matrix(data, "W", (), where)), float(_matrix(data, "B", (), where))
+    return Hydrodynamics(vehicle=base, M_RB=M_RB, M_A_sym=0.5 * (M_A + M_A.T), D_lin=D_lin, D_quad=D_quad,
+                         W=W, Bu=Bu, r_g=r_g, r_b=_matrix(data, "r_b", (3,), where))
