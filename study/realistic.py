@@ -13,9 +13,10 @@ Sensing (plant parameters; docs/realistic_loop.md says where the figures come fr
 
 * ``ideal``: the paper's sensor, a new pose at every communication point, no latency;
 * ``acoustic``: an acoustic (USBL-class) positioning fix at 2 Hz delivered 0.3 s late
-  (``sensor_period = 0.5``, ``sensor_latency = 0.3``). A system whose slave ``observer`` is the
-  delayed-fix observer (the variant's, ``noise_aware``) is also given ``observer.latency = 0.3``, the
-  linear injection and the acoustic tuning (``SENSING_OBSERVER``; ``--set`` overrides them).
+  (``sensor_period = 0.5``, ``sensor_latency = 0.3``). A system whose slave ``observer`` knows its
+  sensor (the variants': ``noise_aware`` on the hydrodynamic observer, ``noise_aware_delayed_fix`` on the
+  delayed-fix one) is also told the sensor's period and latency and the acoustic tuning
+  (``SENSING_OBSERVER``; ``--set`` overrides them).
 
 Wilson score interval for k successes in n trials at z = 1.96 (Wilson 1927):
 ``(p + z^2/2n -+ z sqrt(p(1-p)/n + z^2/4n^2)) / (1 + z^2/n)``, p = k/n.
@@ -33,13 +34,19 @@ from pathlib import Path
 
 SYSTEMS_DIR = Path(__file__).resolve().parent / "systems"
 SENSING = {"ideal": {}, "acoustic": {"plant.sensor_period": "0.5", "plant.sensor_latency": "0.3"}}
-# what a system whose observer is the delayed-fix observer (the variant's) is told of the sensor: its
-# latency, the linear injection for sparse fixes (controllers/delayed_fix_observer.py), and the acoustic
-# tuning chosen on noise seeds 101 and 102 (docs/realistic_loop.md): the paper's observer gain L1 and no
-# barrier margin (with every margin tried, and with L1 = 3, the loop diverged there)
+# what a system whose observer knows the sensor is told of it, per observer class (docs/realistic_loop.md):
+# the delayed-fix Nussbaum observer (the variant's second round): its latency, the linear injection for sparse
+# fixes and the acoustic tuning chosen on noise seeds 101 and 102 (the paper's L1, no barrier margin); the
+# hydrodynamic Kalman observer (the shipped variant): the fix period and latency, and no barrier margin (chosen on
+# noise seed 102: margins 0, 0.05, 0.1 kept the region at 1.2e9, 2.0e9, 8.2e9 N^2 s over 60 s)
 DELAYED_FIX_OBSERVER = "controllers.delayed_fix_observer:DelayedFixObserver"
-SENSING_OBSERVER = {"ideal": {}, "acoustic": {"observer.latency": "0.3", "observer.injection": '"linear"',
-                                              "observer.L1": "4.365", "controller.noise_margin": "0"}}
+HYDRODYNAMIC_OBSERVER = "controllers.hydrodynamic_observer:HydrodynamicObserver"
+SENSING_OBSERVER = {
+    DELAYED_FIX_OBSERVER: {"ideal": {}, "acoustic": {"observer.latency": "0.3", "observer.injection": '"linear"',
+                                                     "observer.L1": "4.365", "controller.noise_margin": "0"}},
+    HYDRODYNAMIC_OBSERVER: {"ideal": {}, "acoustic": {"observer.fix_period": "0.5", "observer.latency": "0.3",
+                                                      "controller.noise_margin": "0"}},
+}
 KEEP = ("region_reachable_true", "region_reachable_measured", "worst_ratio_true", "worst_ratio_time",
         "worst_ratio_axis", "violating_samples_true", "energy_N2s", "chattering_tv_N", "energy_after_1s_N2s",
         "max_abs_u_N", "samples_above_thrust_max", "finite", "not_finite_reason", "completed", "band_is_paper",
@@ -62,13 +69,14 @@ def system_path(system: str) -> Path:
 
 
 def sensing_overrides(system: str, sensing: str) -> dict[str, str]:
-    """The plant's sensor parameters of ``sensing``, and, for a system whose slave ``observer`` is the
-    delayed-fix observer, the same sensor's latency and the injection it needs (``SENSING_OBSERVER``)."""
+    """The plant's sensor parameters of ``sensing``, and, for a system whose slave ``observer`` is one that
+    knows its sensor (the variants'), the same sensor's period, latency and tuning (``SENSING_OBSERVER``)."""
     import tomllib
     sets = dict(SENSING[sensing])
     slaves = tomllib.loads(system_path(system).read_text()).get("slaves", {})
-    if slaves.get("observer", {}).get("python") == DELAYED_FIX_OBSERVER:
-        sets.update(SENSING_OBSERVER[sensing])
+    observer = slaves.get("observer", {}).get("python")
+    if observer in SENSING_OBSERVER:
+        sets.update(SENSING_OBSERVER[observer][sensing])
     return sets
 
 

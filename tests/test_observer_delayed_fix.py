@@ -135,8 +135,8 @@ def test_the_variant_system_runs_with_the_acoustic_sensor_and_re_processes_its_f
 
     from cosim.run_cli import run_main
     from study import realistic
-    sets = [f"{k}={v}" for k, v in realistic.sensing_overrides("noise_aware", "acoustic").items()]
-    args = [str(realistic.system_path("noise_aware")), "--stop-time", "1.2", "-o", str(tmp_path), "--no-progress"]
+    sets = [f"{k}={v}" for k, v in realistic.sensing_overrides("noise_aware_delayed_fix", "acoustic").items()]
+    args = [str(realistic.system_path("noise_aware_delayed_fix")), "--stop-time", "1.2", "-o", str(tmp_path), "--no-progress"]
     assert run_main(args + [x for s in sets for x in ("--set", s)]) == 0
     meta = json.loads(next(tmp_path.glob("*.meta.json")).read_text())
     observer = meta["fmus"]["observer"]

@@ -34,11 +34,17 @@ def test_acoustic_sensing_sets_the_plant_sensor():
     assert "plant.sensor_period=0.5" in cmd and "plant.sensor_latency=0.3" in cmd and "plant.seed_noise=7" in cmd
 
 
-def test_acoustic_sensing_tells_the_variant_observer_its_latency_and_no_other_observer():
+def test_acoustic_sensing_tells_the_variant_observers_their_sensor_and_no_other_observer():
     variant = realistic.sensing_overrides("noise_aware", "acoustic")
+    assert variant == {"plant.sensor_period": "0.5", "plant.sensor_latency": "0.3", "observer.fix_period": "0.5",
+                       "observer.latency": "0.3", "controller.noise_margin": "0"}
+    assert variant["observer.fix_period"] == variant["plant.sensor_period"]  # one sensor, one period, one latency
+    assert variant["observer.latency"] == variant["plant.sensor_latency"]
+    variant = realistic.sensing_overrides("noise_aware_delayed_fix", "acoustic")
     assert variant == {"plant.sensor_period": "0.5", "plant.sensor_latency": "0.3", "observer.latency": "0.3",
                        "observer.injection": '"linear"', "observer.L1": "4.365", "controller.noise_margin": "0"}
     assert variant["observer.latency"] == variant["plant.sensor_latency"]  # one sensor, one latency
     # the paper's controller keeps the paper's observer, which has no such parameters
     assert realistic.sensing_overrides("proposed", "acoustic") == realistic.SENSING["acoustic"]
     assert realistic.sensing_overrides("noise_aware", "ideal") == {}
+    assert realistic.sensing_overrides("noise_aware_delayed_fix", "ideal") == {}
