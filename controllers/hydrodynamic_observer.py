@@ -142,12 +142,17 @@ class HydrodynamicObserver(PythonSlave):
                                                         "(rounded to communication steps)"),
         Parameter("noise_std", 0.071, 6, "m, rad", "stationary standard deviation of the sensor's colored noise"),
         Parameter("noise_tau", 0.5, unit="s", description="time constant of each of the noise's two low-pass sections"),
-        Parameter("white_std", 0.002, 6, "m, rad", "standard deviation of the sensor's white error (> 0)"),
+        Parameter("fix_noise_density", 0.08, 6, "m sqrt(s), rad sqrt(s)",
+                  "white error the filter assumes, as a density: a fix gets the variance density^2 / fix_period "
+                  "(the filter's measurement weight; larger is slower and smoother; > 0)"),
         Parameter("accel_noise", 0.03, 6, "m/s^2/sqrt(Hz)", "white acceleration disturbance the model misses "
                                                              "(fast current changes)"),
         Parameter("bias_walk", 0.01, 6, "m/s/sqrt(s), rad/s^2/sqrt(s)", "random-walk intensity of c: the water's "
                                                                           "velocity on x, y, z; the angular bias d on "
                                                                           "phi, theta, psi"),
+        Parameter("correction_time", 0.0, unit="s", description="time constant over which each fix's correction "
+                                                                 "enters the outputs (0: at once; the estimate itself "
+                                                                 "is corrected at once)"),
         Parameter("design_speed", 0.5, unit="m/s", description="relative water speed at which the damping is "
                                                               "linearised for the gains (the mean current)"),
     ]
@@ -163,7 +168,7 @@ class HydrodynamicObserver(PythonSlave):
                       high_inclusive=True)
         require_range(self, "noise_std", "a standard deviation", low=0.0, low_inclusive=True)
         require_range(self, "noise_tau", "a time constant", low=0.0)
-        require_range(self, "white_std", "a standard deviation (> 0: the gain design needs R > 0)", low=0.0)
+        require_range(self, "fix_noise_density", "a noise density (> 0: the gain design needs R > 0)", low=0.0)
         require_range(self, "accel_noise", "an intensity", low=0.0, low_inclusive=True)
         require_range(self, "bias_walk", "an intensity", low=0.0, low_inclusive=True)
         try:
@@ -173,6 +178,7 @@ class HydrodynamicObserver(PythonSlave):
         if self._hyd.vehicle.n_thrusters != self.ports["u"].size:
             raise ValueError(f"{self.name}: the vehicle file has {self._hyd.vehicle.n_thrusters} thrusters, input u has "
                              f"{self.ports['u'].size}")
+        require_range(self, "correction_time", "a time constant", low=0.0, low_inclusive=True)
         require_range(self, "design_speed", "a speed", low=0.0, low_inclusive=True)
         hyd, M = self._hyd, self._hyd.vehicle.M
         # per axis, linearised about rest: damping per unit mass (translational: dD(v)v/dv at the design speed of
@@ -187,7 +193,7 @@ class HydrodynamicObserver(PythonSlave):
             dq[i] = eps
             stiff[i] = max((hyd.restoring(dq)[i] - hyd.restoring(-dq)[i]) / (2 * eps) / M[i, i], 0.0)
         args = [(p["fix_period"], p["noise_std"][i], p["noise_tau"], p["accel_noise"][i], p["bias_walk"][i],
-                 p["white_std"][i], k[i], stiff[i], i < 3) for i in range(6)]
+                 p["fix_noise_density"][i] / math.sqrt(p["fix_period"]), k[i], stiff[i], i < 3) for i in range(6)]
         models = [axis_model(*a) for a in args]
         self._Phi = np.array([m[0] for m in models])
         self._Qd = np.array([m[1] for m in models])
@@ -249,6 +255,9 @@ class HydrodynamicObserver(PythonSlave):
         self._n = np.zeros((2, 6))  # n1, n per channel, at the time of the last fix
         self._innovation = np.zeros(6)
         self._P = self._P0.copy()
+        self._tc = float(self.p["correction_time"])
+        self._offset_eta, self._offset_rate = np.zeros(6), np.zeros(6)  # what of the fixes' corrections the outputs
+        # have not taken yet (correction_time)
         self._last_y = self._y.copy()
         self._t_fix = t  # time the last fix taken was delivered
         self._t_sample = t  # time the last fix described
@@ -302,13 +311,18 @@ class HydrodynamicObserver(PythonSlave):
             self._fresh = False
             if (not np.array_equal(self._y, self._last_y)
                     and t - self._t_fix >= self.p["fix_period"] - 0.5 * (self._h or 0.0)):
+                before = (self._eta.copy(), J_apply(self._eta, self._nu))
                 self._fix(t)
+                if self._tc > 0:  # the outputs do not jump: the fix's correction enters them over correction_time
+                    self._offset_eta += before[0] - self._eta
+                    self._offset_rate += before[1] - J_apply(self._eta, self._nu)
         out = self.out
-        eta_dot = J_apply(self._eta, self._nu)
-        out["x1_hat"][:] = self._eta
+        eta = self._eta + self._offset_eta
+        eta_dot = J_apply(self._eta, self._nu) + self._offset_rate
+        out["x1_hat"][:] = eta
         out["eta_dot_hat"][:] = eta_dot
-        out["x2_hat"][:] = eta_dot - self._T1 * self._eta
-        out["nu_hat"][:] = self._nu
+        out["x2_hat"][:] = eta_dot - self._T1 * eta
+        out["nu_hat"][:] = J_inv_apply(eta, eta_dot)
         out["current_hat"][:] = self._vc
         out["bias_hat"][:] = self._d6[3:]
         out["noise_hat"][:] = self._n[1]
@@ -327,6 +341,10 @@ class HydrodynamicObserver(PythonSlave):
             self._ring_eta[j], self._ring_nu[j] = self._eta, self._nu
             self._ring_u[j] = self.inp["u"]
         self._propagate(h, self.inp["u"])
+        if self._tc > 0:
+            decay = math.exp(-h / self._tc)
+            self._offset_eta *= decay
+            self._offset_rate *= decay
         self._k += 1
         if not (np.all(np.isfinite(self._eta)) and np.all(np.isfinite(self._nu))):
             raise ValueError(f"{self.name}: the estimate became non-finite at t = {t + h:.6g} s")

@@ -37,14 +37,17 @@ SENSING = {"ideal": {}, "acoustic": {"plant.sensor_period": "0.5", "plant.sensor
 # what a system whose observer knows the sensor is told of it, per observer class (docs/realistic_loop.md):
 # the delayed-fix Nussbaum observer (the variant's second round): its latency, the linear injection for sparse
 # fixes and the acoustic tuning chosen on noise seeds 101 and 102 (the paper's L1, no barrier margin); the
-# hydrodynamic Kalman observer (the shipped variant): the fix period and latency, and no barrier margin (chosen on
-# noise seed 102: margins 0, 0.05, 0.1 kept the region at 1.2e9, 2.0e9, 8.2e9 N^2 s over 60 s)
+# hydrodynamic Kalman observer (the shipped variant): the fix period and latency, the fix weight, the corrections
+# spread over one fix period in its outputs, and no barrier margin (chosen on noise seeds 101 and 102; the trials
+# are in docs/realistic_loop.md)
 DELAYED_FIX_OBSERVER = "controllers.delayed_fix_observer:DelayedFixObserver"
 HYDRODYNAMIC_OBSERVER = "controllers.hydrodynamic_observer:HydrodynamicObserver"
 SENSING_OBSERVER = {
     DELAYED_FIX_OBSERVER: {"ideal": {}, "acoustic": {"observer.latency": "0.3", "observer.injection": '"linear"',
                                                      "observer.L1": "4.365", "controller.noise_margin": "0"}},
     HYDRODYNAMIC_OBSERVER: {"ideal": {}, "acoustic": {"observer.fix_period": "0.5", "observer.latency": "0.3",
+                                                      "observer.fix_noise_density": "0.04",
+                                                      "observer.correction_time": "0.5",
                                                       "controller.noise_margin": "0"}},
 }
 KEEP = ("region_reachable_true", "region_reachable_measured", "worst_ratio_true", "worst_ratio_time",

@@ -37,7 +37,8 @@ def test_acoustic_sensing_sets_the_plant_sensor():
 def test_acoustic_sensing_tells_the_variant_observers_their_sensor_and_no_other_observer():
     variant = realistic.sensing_overrides("noise_aware", "acoustic")
     assert variant == {"plant.sensor_period": "0.5", "plant.sensor_latency": "0.3", "observer.fix_period": "0.5",
-                       "observer.latency": "0.3", "controller.noise_margin": "0"}
+                       "observer.latency": "0.3", "observer.fix_noise_density": "0.04",
+                       "observer.correction_time": "0.5", "controller.noise_margin": "0"}
     assert variant["observer.fix_period"] == variant["plant.sensor_period"]  # one sensor, one period, one latency
     assert variant["observer.latency"] == variant["plant.sensor_latency"]
     variant = realistic.sensing_overrides("noise_aware_delayed_fix", "acoustic")
