@@ -8,52 +8,74 @@ Hz of content, docs/plant.md) it passes the noise into v_hat, which the law mult
 late fixes of an acoustic positioning system (2 Hz, 0.3 s late) its model cannot carry the vehicle.
 
 This observer is the marine engineer's answer (the model-based DP observers of Fossen 2011,
-"Handbook of Marine Craft Hydrodynamics and Motion Control", ch. 11, and the colored-measurement-noise
-Kalman filter of Bryson and Henrikson 1968 by state augmentation): it carries the vehicle with its
+"Handbook of Marine Craft Hydrodynamics and Motion Control", ch. 11; the colored-measurement-noise
+Kalman filter by state augmentation, Bryson and Henrikson 1968): it carries the vehicle with its
 *nominal* model and the thrust it was given, and lets each pose fix correct that prediction only as
-much as the fix deserves, knowing that the sensor's error is a slow colored noise and not white.
+much as the fix deserves, knowing that the sensor's error is a slow colored noise.
 
 **Model (nonlinear, propagated at every communication step with the held thrust, Heun's method)**::
 
     eta_dot = J(eta) nu
-    nu_dot  = M^-1 (B u - C_RB(nu) nu - C_A(nu) nu - D(nu) nu - g(eta)) + J(eta)^-1 d     (docs/plant.md)
-    d_dot   = 0 (a random walk in the filter's design): the unmodelled eta-acceleration, m/s^2, rad/s^2
+    nu_dot  = M^-1 (B u - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta)) + J(eta)^-1 [0, 0, 0, d]
+    nu_r    = nu - [R(Theta)^T v_c ; 0]                                                  (docs/plant.md)
 
-with the nominal added mass and damping of the vehicle file (``model = "nominal"``, the rounded
-diagonal set of ``nominal_model_for_controllers``; "truth" for the file's full set), the file's weight,
-buoyancy and centres, and no current: the water's velocity is unknown and its effect is what d learns
-(with the model's errors). The sensor is y = eta + n + r, with n per channel the critically damped
-second-order low-pass of white noise (time constant ``noise_tau``, stationary std ``noise_std``: the
-sensor's noise spectrum, a datasheet or a test record gives it) and r a small white error
-(``white_std``).
+with the added mass the paper's controllers know (``model``: "truth", the file's full M_A, as D1; or
+the rounded "nominal" diagonal), the **nominal damping** of the vehicle file (``damping = "nominal"``:
+the rounded set of ``nominal_model_for_controllers``, not the plant's own numbers; "truth": the
+file's), and the file's weight, buoyancy and centres. The water's velocity v_c (NED, m/s) is estimated:
+it is the current plus whatever steady force the nominal model misses on the translational axes; d
+(rad/s^2) is the same for the angular axes. The sensor reads y = eta + n + r: n per channel the
+critically damped second-order low-pass of white noise (time constant ``noise_tau``, stationary std
+``noise_std``: the sensor's noise spectrum, a datasheet or a test record gives it), r white.
 
-**Gains (steady-state Kalman, designed once per axis)**: each axis is taken as the linear system
-[p, v, d, n1, n] with p_dot = v, v_dot = d + w_a, d_dot = w_d, n1_dot = (w_n - n1)/noise_tau, n_dot =
-(n1 - n)/noise_tau (w_a, w_d white with intensities ``accel_noise``^2, ``bias_walk``^2; w_n scaled so that
-std(n) = noise_std), discretised exactly at the fix period T (Van Loan 1978), measured as p + n + r. The
-gain K (5 numbers per axis) is that of the a-priori covariance solving the discrete algebraic Riccati
-equation (scipy.linalg.solve_discrete_are); the a-posteriori pose standard deviation sqrt(P+_pp) is in
-the metadata (``pose_std``): the noise-aware controller's ``noise_margin`` is meant to be a multiple of
-it. The per-axis design ignores the coupling and damping of the model, which the nonlinear propagation
-carries: the gains are those of the worst case, a free mass.
+**Gains (time-varying Kalman, per axis)**: each axis is the linear system [p, v, c, n1, n] linearised
+about rest, v_dot = -w^2 p - k v + k c + w_a (translational: c the water's velocity along the axis, k
+the damping slope per unit mass at ``design_speed``, the mean current's 0.5 m/s) or v_dot = -w^2 p -
+k v + c + w_a (angular: c = d; w^2 the metacentric stiffness per unit inertia in roll and pitch), c a
+random walk of intensity ``bias_walk``, w_a white of intensity ``accel_noise``, [n1, n] the noise's
+shaping filter, measured as p + n + r. It is discretised exactly over the fix period (Van Loan 1978)
+and the covariance runs one Riccati step per fix from P0 (a decision: the pose is the first fix, the
+velocity and c unknown to 1 m/s, 1 rad/s, 1 rad/s^2; the noise stationary). The design ignores the
+coupling between axes, which the nonlinear propagation carries; ``pose_std`` and ``velocity_std`` in
+the metadata are its steady-state a-posteriori standard deviations *under these assumptions*.
+
+**The fix's weight** (``fix_noise_density``, m sqrt(s)): each fix gets the white variance density^2 /
+``fix_period``, so one value sets the same filter bandwidth for any fix rate. The sensor's true white
+part is tiny; with it alone the optimal gains exceed 1 at 100 fixes per second (the filter tells the
+vehicle's motion from the smooth noise by the fixes' increments), and the estimate moves in 10 ms
+steps that the law differentiates (its command filter and T1 terms): on tuning seed 101 the noisy
+energy fell from 5.1e8 to 5.5e7 N^2 s as the density went from 2e-4 to 0.08, the worst |e|/b rising
+from 0.70 to 0.79. The default 0.08 is that choice (tuning seeds 101 and 102, docs/realistic_loop.md);
+it is the filter's bandwidth, not a property of the sensor.
 
 **Fixes**: a fix is a new delivered pose (any component differs from the one before) at least
 ``fix_period`` - h/2 after the last fix taken; ``fix_period`` = 0.01 s (the paper's noise grid: a pose at
-every 1 ms point is sampled every 10 ms; its noise changes only on that grid) or the sensor's update
+every 1 ms point is sampled every 10 ms, its noise changes only on that grid) or the sensor's update
 period (0.5 s acoustic). A fix delivered at t_k describes t_s = t_k - ``latency``: the observer goes
 back to its stored (eta, nu) at t_s, corrects them there with the innovation y - eta_hat(t_s) - n_hat(t_s),
 and propagates again to t_k with the thrust it stored (Larsen, Andersen, Ravn and Poulsen 1998,
 "Incorporation of time delayed measurements in a discrete-time Kalman filter", IEEE CDC: the
-re-computation solution). The noise states n_hat live on the fixes' own times; d is corrected at t_s and
-held. With ``latency`` 0 there is no history.
+re-computation solution). v_c, d and n_hat are corrected at once and held (they are not re-run: a
+fix taken before an older one's correction is not re-applied, which holds while fixes come in order).
 
-**What it assumes beyond the paper, said plainly**: the nominal hydrodynamics (added mass, damping,
-restoring) and the sensor's noise spectrum. The paper's controllers assume M and B only; a variant that
+**Outputs without jumps** (``correction_time`` tau_c, s; 0 by default): with sparse fixes each
+correction is a step in the estimate, which the law turns into a thrust spike. With tau_c > 0 the
+outputs (pose and eta-rate) keep their value at a fix and take its correction in as an offset that
+decays as exp(-t/tau_c); the estimate itself is corrected at once, so the re-processing of late fixes
+is unchanged. The acoustic setting uses tau_c = 0.5 s, one fix period.
+
+**Process noise on the angles** (``accel_noise`` 0.3 rad/s^2/sqrt(Hz) on roll, pitch, yaw against 0.03
+m/s^2/sqrt(Hz) on the positions): the current's Munk moments (C_A(nu_r) nu_r with the unknown water
+velocity) excite roll and pitch, whose restoring mode is lightly damped (1.8 rad/s, damping ratio about
+0.05) and lies in the noise's band. With 0.03 there the filter took that motion for sensor noise, and
+over 200 s without noise the pitch rang to 1.16-1.18 times the band even with the exact model
+(docs/realistic_loop.md); with 0.3 the 200 s run keeps the band (worst 0.53).
+
+**What it assumes beyond the paper, said plainly**: the vehicle's damping (nominal) and restoring forces
+and the sensor's noise spectrum. The paper's controllers assume M and B only; a variant that
 uses this observer therefore knows more of the vehicle than the paper's method, as any DP system does.
-Its figures with the plant's true parameters different from the nominal ones are in
-docs/realistic_loop.md.
 
-Initial state (as D2 for the paper's observer): eta_hat = eta_meas(t0), nu_hat = 0, d = 0, n_hat = 0.
+Initial state (as D2 for the paper's observer): eta_hat = eta_meas(t0), nu_hat = 0, v_c = 0, d = 0, n_hat = 0.
 """
 from __future__ import annotations
 
@@ -133,8 +155,10 @@ class HydrodynamicObserver(PythonSlave):
                Output("delta_1", 6, "m, rad", "innovation of the last fix: eta_meas - eta_hat(t_s) - noise_hat")]
     PARAMETERS = [
         Parameter("vehicle", "", description="vehicle file (JSON like fmu_plant/rexrov.json); empty: the project's RexROV file"),
-        Parameter("model", "nominal", description="'nominal' (the rounded added mass and damping of "
-                                                   "nominal_model_for_controllers; default) or 'truth' (the file's full set)"),
+        Parameter("model", "truth", description="added mass in M: 'truth' (the file's full M_A, which the paper's "
+                                                 "controllers know, D1; default) or 'nominal' (the rounded diagonal)"),
+        Parameter("damping", "nominal", description="damping the observer assumes: 'nominal' (the rounded set of "
+                                                     "nominal_model_for_controllers; default) or 'truth' (the file's)"),
         Parameter("T1", 2.5, 6, "1/s", "the law's coordinate gain T1 (3), for x2_hat; paper 2.5 I"),
         Parameter("fix_period", 0.01, unit="s", description="least time between fixes taken: the paper's noise grid "
                                                             "0.01 s, or the sensor's update period (0.5 s acoustic)"),
@@ -145,8 +169,9 @@ class HydrodynamicObserver(PythonSlave):
         Parameter("fix_noise_density", 0.08, 6, "m sqrt(s), rad sqrt(s)",
                   "white error the filter assumes, as a density: a fix gets the variance density^2 / fix_period "
                   "(the filter's measurement weight; larger is slower and smoother; > 0)"),
-        Parameter("accel_noise", 0.03, 6, "m/s^2/sqrt(Hz)", "white acceleration disturbance the model misses "
-                                                             "(fast current changes)"),
+        Parameter("accel_noise", [0.03, 0.03, 0.03, 0.3, 0.3, 0.3], 6, "m/s^2/sqrt(Hz), rad/s^2/sqrt(Hz)",
+                  "white acceleration the model misses (fast current changes; on the angles the current's Munk "
+                  "moments, which ring the lightly damped roll and pitch: docs/realistic_loop.md)"),
         Parameter("bias_walk", 0.01, 6, "m/s/sqrt(s), rad/s^2/sqrt(s)", "random-walk intensity of c: the water's "
                                                                           "velocity on x, y, z; the angular bias d on "
                                                                           "phi, theta, psi"),
@@ -160,8 +185,9 @@ class HydrodynamicObserver(PythonSlave):
 
     def setup(self, start_time):
         p = self.p
-        if p["model"] not in ("nominal", "truth"):
-            raise ValueError(f"{self.name}: parameter 'model' = {p['model']!r}: expected 'nominal' or 'truth'")
+        for key in ("model", "damping"):
+            if p[key] not in ("nominal", "truth"):
+                raise ValueError(f"{self.name}: parameter {key!r} = {p[key]!r}: expected 'nominal' or 'truth'")
         require_range(self, "T1", "T1 is a positive-definite diagonal matrix, paper (3)", low=0.0)
         require_range(self, "fix_period", "the least time between two fixes", low=0.0)
         require_range(self, "latency", "the sensor's latency", low=0.0, high=10.0, low_inclusive=True,
@@ -172,9 +198,10 @@ class HydrodynamicObserver(PythonSlave):
         require_range(self, "accel_noise", "an intensity", low=0.0, low_inclusive=True)
         require_range(self, "bias_walk", "an intensity", low=0.0, low_inclusive=True)
         try:
-            self._hyd = load_hydrodynamics(p["vehicle"], p["model"])
+            self._hyd = load_hydrodynamics(p["vehicle"], p["model"], p["damping"])
         except ValueError as exc:
-            raise ValueError(f"{self.name}: parameters vehicle = {p['vehicle']!r}, model = {p['model']!r}: {exc}") from None
+            raise ValueError(f"{self.name}: parameters vehicle = {p['vehicle']!r}, model = {p['model']!r}, "
+                             f"damping = {p['damping']!r}: {exc}") from None
         if self._hyd.vehicle.n_thrusters != self.ports["u"].size:
             raise ValueError(f"{self.name}: the vehicle file has {self._hyd.vehicle.n_thrusters} thrusters, input u has "
                              f"{self.ports['u'].size}")
@@ -352,4 +379,5 @@ class HydrodynamicObserver(PythonSlave):
     def metadata(self) -> dict:
         return {"pose_std": self._pose_std.tolist(), "velocity_std": self._velocity_std.tolist(),
                 "steady_gains_p_v_c_n1_n": [axis_design(*a)[0].tolist() for a in self._design_args], "fixes": self.fixes,
-                "latency_s": float(self.p["latency"]), "model": self.p["model"]}
+                "latency_s": float(self.p["latency"]), "model": self.p["model"],
+                "damping": self.p["damping"]}

@@ -36,6 +36,10 @@ Why this keeps the promise |eta - x_d| < b(t) (derivation):
    So delta is the sensor's accuracy bound (for the paper's noise: std 0.071, 3 sigma = 0.21;
    a datasheet figure for a real positioning system) plus the prediction error.
 
+With the variant's shipped observer (:mod:`controllers.hydrodynamic_observer`, a Kalman observer on
+the vehicle's nominal model that re-processes late fixes itself) the pose is already the present one:
+``prediction`` stays 0 and |p - eta| is that observer's estimation error.
+
 Step 3 is where the guarantee becomes a probability: the paper's Gaussian noise has no hard
 bound, so a seed whose noise exceeds delta on some axis at the wrong moment can still leave the
 band; we report the share of seeds that keep it, with confidence intervals, rather than claim

@@ -265,10 +265,10 @@ class Hydrodynamics:
 
     The paper's controllers know M and B alone (D1); :func:`load_hydrodynamics` gives what a
     model-based state observer (:mod:`controllers.hydrodynamic_observer`) adds: the rigid-body and
-    added-mass matrices for the Coriolis terms, the damping and the restoring forces. ``model =
-    "nominal"`` takes the added mass and damping of ``nominal_model_for_controllers`` (the rounded
-    diagonal set UUV Simulator's model-based controllers use), "truth" the file's full ones. The
-    current is not part of it: an observer does not know the water's velocity.
+    added-mass matrices for the Coriolis terms, the damping and the restoring forces. The added mass
+    is the one M is built from (``model``); the damping is either the rounded diagonal set of
+    ``nominal_model_for_controllers`` (the one UUV Simulator's model-based controllers use) or the
+    file's own. The current is not part of it: an observer does not know the water's velocity.
     """
 
     vehicle: VehicleModel
@@ -307,8 +307,12 @@ class Hydrodynamics:
         return self.vehicle.M_inv @ rhs
 
 
-def load_hydrodynamics(vehicle: str | Path = "", model: str = "nominal") -> Hydrodynamics:
-    """:class:`Hydrodynamics` of a vehicle file (empty: the project's RexROV) and model choice."""
+def load_hydrodynamics(vehicle: str | Path = "", model: str = "truth", damping: str = "nominal") -> Hydrodynamics:
+    """:class:`Hydrodynamics` of a vehicle file (empty: the project's RexROV): the added mass of ``model``
+    (as :func:`load_vehicle`: "truth", the file's full M_A, which D1 lets the controllers know, or "nominal")
+    and the damping of ``damping`` ("nominal": ``nominal_model_for_controllers``; "truth": the file's)."""
+    if damping not in MODELS:
+        raise ValueError(f"damping = {damping!r}: expected one of {MODELS}")
     base = load_vehicle(vehicle, model)
     data, where, _ = _read_vehicle_file(vehicle)
     m = float(_matrix(data, "m", (), where))
@@ -319,8 +323,8 @@ def load_hydrodynamics(vehicle: str | Path = "", model: str = "nominal") -> Hydr
     M_RB[3:, :3] = m * skew(r_g)
     M_RB[3:, 3:] = _matrix(data, "I_b", (3, 3), where)
     M_A = base.M - M_RB
-    source = data if model == "truth" else data.get("nominal_model_for_controllers", {})
-    where_d = where if model == "truth" else where + " [nominal_model_for_controllers]"
+    source = data if damping == "truth" else data.get("nominal_model_for_controllers", {})
+    where_d = where if damping == "truth" else where + " [nominal_model_for_controllers]"
     D_lin, D_quad = _matrix(source, "D_lin", (6,), where_d), _matrix(source, "D_quad", (6,), where_d)
     if np.any(D_lin < 0) or np.any(D_quad < 0):
         raise VehicleFileError(f"{where_d}: damping coefficients must be >= 0, got D_lin = {D_lin.tolist()}, "

@@ -16,7 +16,7 @@ from numpy_closed_loop import ETA0, RexROV
 
 
 def test_model_equals_the_independent_numpy_vehicle():
-    hyd, plant = load_hydrodynamics(model="truth"), RexROV()
+    hyd, plant = load_hydrodynamics(model="truth", damping="truth"), RexROV()
     rng = np.random.default_rng(3)
     for _ in range(20):
         eta, nu, u = 0.4 * rng.normal(size=6), rng.normal(size=6), 800 * rng.normal(size=8)
@@ -25,7 +25,7 @@ def test_model_equals_the_independent_numpy_vehicle():
 
 
 def test_nominal_model_reads_the_nominal_damping_and_added_mass():
-    hyd = load_hydrodynamics(model="nominal")
+    hyd = load_hydrodynamics(model="nominal", damping="nominal")
     assert hyd.D_lin.tolist() == [70, 70, 700, 200, 300, 100]
     assert np.allclose(np.diag(hyd.M_A_sym), [700, 1200, 3500, 500, 800, 200])
 
@@ -100,7 +100,7 @@ def _J(eta):
 def test_converges_on_an_exactly_modelled_vehicle():
     """Noise-free fixes, the file's true model, the vehicle starting with the paper's unknown velocity:
     the pose and velocity estimates converge to the truth."""
-    obs = HydrodynamicObserver("obs", model="truth")
+    obs = HydrodynamicObserver("obs", model="truth", damping="truth")
     out, x = _open_loop(obs, 20.0, [0.04, 0.04, 0.04, 0.02, 0.02, 0.02])
     assert np.abs(out["x1_hat"] - x[:6]).max() < 2e-3
     assert np.abs(out["eta_dot_hat"] - J_apply(x[:6], x[6:])).max() < 2e-3
@@ -112,8 +112,8 @@ def test_a_late_fix_reprocessed_equals_the_fix_taken_on_time():
     At the arrival of each fix the late observer, having gone back and come forward again, holds the
     state the on-time observer has then."""
     h, period, lag = 1e-3, 500, 300
-    late = HydrodynamicObserver("late", model="truth", fix_period=0.5, latency=0.3)
-    on_time = HydrodynamicObserver("on_time", model="truth", fix_period=0.5, latency=0.0)
+    late = HydrodynamicObserver("late", model="truth", damping="truth", fix_period=0.5, latency=0.3)
+    on_time = HydrodynamicObserver("on_time", model="truth", damping="truth", fix_period=0.5, latency=0.0)
     out_late, x = _open_loop(late, 3.3, [0.04] * 3 + [0.02] * 3, fix_every=period, delay_steps=lag, h=h)
     out_now, x2 = _open_loop(on_time, 3.3, [0.04] * 3 + [0.02] * 3, fix_every=period, delay_steps=0, h=h)
     assert late.fixes == on_time.fixes == 6  # fixes sampled at 0.5 ... 3.0 s (t0's pose is the start)
@@ -124,7 +124,7 @@ def test_a_late_fix_reprocessed_equals_the_fix_taken_on_time():
 def test_bad_parameters_name_the_value():
     for key, value, text in [("fix_period", 0.0, "fix_period"), ("latency", -0.1, "latency"),
                              ("latency", 11.0, "latency"), ("noise_tau", 0.0, "noise_tau"),
-                             ("fix_noise_density", 0.0, "fix_noise_density"), ("model", "exact", "model")]:
+                             ("fix_noise_density", 0.0, "fix_noise_density"), ("model", "exact", "model"), ("damping", "zero", "damping")]:
         obs = HydrodynamicObserver("obs", **{key: value})
         with pytest.raises(ValueError, match=text):
             obs.setup(0.0)
@@ -152,7 +152,40 @@ def test_the_shipped_variant_system_runs_with_the_acoustic_sensor(tmp_path):
     assert run_main(args + [x for s in sets for x in ("--set", s)]) == 0
     meta = json.loads(next(tmp_path.glob("*.meta.json")).read_text())
     observer = meta["fmus"]["observer"]
-    assert observer["latency_s"] == 0.3 and observer["model"] == "nominal"
+    assert observer["latency_s"] == 0.3 and observer["model"] == "truth" and observer["damping"] == "nominal"
     # samples at 0, 0.5 s delivered at 0.3, 0.8 s; the first shows eta0 again (noise off), so it is no change
     assert observer["fixes"] == 1
     assert len(observer["pose_std"]) == 6 and all(0 < s < 1 for s in observer["pose_std"])
+
+
+def test_correction_time_keeps_the_outputs_continuous_at_a_fix_and_lets_them_converge():
+    """With correction_time tau_c the outputs do not jump at a fix; the offset decays as exp(-t/tau_c),
+    and the estimate itself is the one without the option."""
+    h, tau_c = 1e-3, 0.5
+    smooth = HydrodynamicObserver("smooth", model="nominal", fix_period=0.5, correction_time=tau_c)
+    plain = HydrodynamicObserver("plain", model="nominal", fix_period=0.5)
+    for obs in (smooth, plain):
+        obs.setup(0.0)
+        obs.set_input("eta_meas", ETA0)
+        obs.set_input("u", np.zeros(8))
+        obs.update_outputs(0.0)
+    fix = ETA0 + 0.05  # a fix 5 cm / 0.05 rad away from the prediction at t = 0.5 s
+    before = after = None
+    for k in range(1, 3001):
+        t = k * h
+        for obs in (smooth, plain):
+            obs.do_step(t - h, h)
+            obs.set_input("eta_meas", fix if k >= 500 else ETA0)
+            if k == 500 and obs is smooth:
+                before = obs.out["x1_hat"].copy()  # the outputs at the last point before the fix
+            obs.update_outputs(t)
+        if k == 500:
+            after = smooth.out["x1_hat"].copy()
+            jump = np.abs(plain.out["x1_hat"] - before).max()
+    assert smooth.fixes == plain.fixes == 1
+    assert jump > 1e-3  # without the option the fix is a step in the outputs
+    assert np.abs(after - before).max() < 0.05 * jump  # with it, no step: one time step of motion at most
+    np.testing.assert_allclose(smooth._eta, plain._eta, rtol=0, atol=1e-12)  # the estimate is not changed
+    # 2.5 s = 5 tau_c after the fix the outputs carry less than exp(-5) of the correction's offset
+    offset = np.abs(smooth.out["x1_hat"] - plain.out["x1_hat"]).max()
+    assert offset < 1.1 * np.exp(-5.0) * jump
