@@ -236,8 +236,8 @@ class HydrodynamicObserver(PythonSlave):
             P0[i, 0, 3] = P0[i, 3, 0] = -m[3][0, 1]
             P0[i, 0, 0] += m[3][1, 1]
         self._P0 = P0
-        self._design_args = args
         steady = [axis_design(*a) for a in args]
+        self._steady_gains = [K.tolist() for K, _ in steady]
         self._pose_std = np.array([sd[0] for _, sd in steady])
         self._velocity_std = np.array([sd[1] for _, sd in steady])
         self._T1 = np.array(p["T1"], dtype=float)
@@ -378,6 +378,6 @@ class HydrodynamicObserver(PythonSlave):
 
     def metadata(self) -> dict:
         return {"pose_std": self._pose_std.tolist(), "velocity_std": self._velocity_std.tolist(),
-                "steady_gains_p_v_c_n1_n": [axis_design(*a)[0].tolist() for a in self._design_args], "fixes": self.fixes,
+                "steady_gains_p_v_c_n1_n": self._steady_gains, "fixes": self.fixes,
                 "latency_s": float(self.p["latency"]), "model": self.p["model"],
                 "damping": self.p["damping"]}

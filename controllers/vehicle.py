@@ -226,6 +226,11 @@ def load_vehicle(vehicle: str | Path = "", model: str = "truth") -> VehicleModel
     if model not in MODELS:
         raise ValueError(f"model = {model!r}: expected one of {MODELS}")
     data, where, path = _read_vehicle_file(vehicle)
+    return _vehicle_of(data, where, path, model)[0]
+
+
+def _vehicle_of(data: dict, where: str, path: Path, model: str) -> tuple[VehicleModel, np.ndarray]:
+    """:class:`VehicleModel` of a parsed vehicle file, and its rigid-body matrix M_RB."""
     m = float(_matrix(data, "m", (), where))
     if m <= 0:
         raise VehicleFileError(f"{where}: mass m = {m} must be positive")
@@ -256,7 +261,7 @@ def load_vehicle(vehicle: str | Path = "", model: str = "truth") -> VehicleModel
     B_pinv = B.T @ np.linalg.inv(B @ B.T)
     M_inv = np.linalg.inv(M)
     return VehicleModel(M=M, M_inv=M_inv, B=B, B_pinv=B_pinv, BpM=B_pinv @ M, MinvB=M_inv @ B,
-                        n_thrusters=B.shape[1], source=str(path), model=model)
+                        n_thrusters=B.shape[1], source=str(path), model=model), M_RB
 
 
 @dataclass(frozen=True)
@@ -313,15 +318,10 @@ def load_hydrodynamics(vehicle: str | Path = "", model: str = "truth", damping: 
     and the damping of ``damping`` ("nominal": ``nominal_model_for_controllers``; "truth": the file's)."""
     if damping not in MODELS:
         raise ValueError(f"damping = {damping!r}: expected one of {MODELS}")
-    base = load_vehicle(vehicle, model)
-    data, where, _ = _read_vehicle_file(vehicle)
-    m = float(_matrix(data, "m", (), where))
-    r_g = _matrix(data, "r_g", (3,), where)
-    M_RB = np.zeros((6, 6))
-    M_RB[:3, :3] = m * np.eye(3)
-    M_RB[:3, 3:] = -m * skew(r_g)
-    M_RB[3:, :3] = m * skew(r_g)
-    M_RB[3:, 3:] = _matrix(data, "I_b", (3, 3), where)
+    if model not in MODELS:
+        raise ValueError(f"model = {model!r}: expected one of {MODELS}")
+    data, where, path = _read_vehicle_file(vehicle)
+    base, M_RB = _vehicle_of(data, where, path, model)
     M_A = base.M - M_RB
     source = data if damping == "truth" else data.get("nominal_model_for_controllers", {})
     where_d = where if damping == "truth" else where + " [nominal_model_for_controllers]"
@@ -331,4 +331,4 @@ def load_hydrodynamics(vehicle: str | Path = "", model: str = "truth", damping: 
                                f"D_quad = {D_quad.tolist()}")
     W, Bu = float(_matrix(data, "W", (), where)), float(_matrix(data, "B", (), where))
     return Hydrodynamics(vehicle=base, M_RB=M_RB, M_A_sym=0.5 * (M_A + M_A.T), D_lin=D_lin, D_quad=D_quad,
-                         W=W, Bu=Bu, r_g=r_g, r_b=_matrix(data, "r_b", (3,), where))
+                         W=W, Bu=Bu, r_g=_matrix(data, "r_g", (3,), where), r_b=_matrix(data, "r_b", (3,), where))

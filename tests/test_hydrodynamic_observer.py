@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from controllers.hydrodynamic_observer import HydrodynamicObserver, axis_design, axis_model, kalman_update
-from controllers.vehicle import J_apply, load_hydrodynamics
+from controllers.vehicle import J_apply, J_matrix, load_hydrodynamics
 from numpy_closed_loop import ETA0, RexROV
 
 
@@ -70,7 +70,7 @@ def _open_loop(obs: HydrodynamicObserver, t_end: float, eta_dot0, fix_every=1, d
     """A numpy RexROV (no current) under a fixed thrust profile, its pose sampled every ``fix_every``
     steps and delivered ``delay_steps`` late; returns the observer's outputs and the truth at t_end."""
     plant = RexROV()
-    nu0 = np.linalg.solve(_J(ETA0), np.asarray(eta_dot0, dtype=float))
+    nu0 = np.linalg.solve(J_matrix(ETA0), np.asarray(eta_dot0, dtype=float))
     x = np.concatenate([ETA0, nu0])
     history = []
     held = x[:6].copy()
@@ -90,11 +90,6 @@ def _open_loop(obs: HydrodynamicObserver, t_end: float, eta_dot0, fix_every=1, d
             return {name: v.copy() for name, v in obs.out.items()}, x
         obs.do_step(t, h)
         x = plant.step(x, u, h)
-
-
-def _J(eta):
-    from controllers.vehicle import J_matrix
-    return J_matrix(eta)
 
 
 def test_converges_on_an_exactly_modelled_vehicle():
