@@ -301,9 +301,13 @@ class Hydrodynamics:
     @staticmethod
     def coriolis_times(Mx, v) -> np.ndarray:
         """C(Mx, v) v with C = [[0, -S(a1)], [-S(a1), -S(a2)]], a = Mx v (docs/plant.md)."""
-        a = Mx @ v
-        a1, a2, v1, v2 = a[:3], a[3:], v[:3], v[3:]
-        return np.concatenate([-np.cross(a1, v2), -np.cross(a1, v1) - np.cross(a2, v2)])
+        # the cross products written out: np.cross costs ~20 us a call, and the observer makes 12 per step
+        a1, a2, a3, a4, a5, a6 = (Mx @ v).tolist()
+        v1, v2, v3, v4, v5, v6 = v.tolist()
+        return np.array([a3 * v5 - a2 * v6, a1 * v6 - a3 * v4, a2 * v4 - a1 * v5,
+                         a3 * v2 - a2 * v3 + a6 * v5 - a5 * v6,
+                         a1 * v3 - a3 * v1 + a4 * v6 - a6 * v4,
+                         a2 * v1 - a1 * v2 + a5 * v4 - a4 * v5])
 
     def nu_dot(self, eta, nu, u) -> np.ndarray:
         """M^-1 (B u - C_RB(nu) nu - C_A(nu) nu - D(nu) nu - g(eta)), the body acceleration without current."""
