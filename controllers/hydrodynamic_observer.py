@@ -64,12 +64,19 @@ outputs (pose and eta-rate) keep their value at a fix and take its correction in
 decays as exp(-t/tau_c); the estimate itself is corrected at once, so the re-processing of late fixes
 is unchanged. The acoustic setting uses tau_c = 0.5 s, one fix period.
 
-**Process noise on the angles** (``accel_noise`` 0.3 rad/s^2/sqrt(Hz) on roll, pitch, yaw against 0.03
-m/s^2/sqrt(Hz) on the positions): the current's Munk moments (C_A(nu_r) nu_r with the unknown water
-velocity) excite roll and pitch, whose restoring mode is lightly damped (1.8 rad/s, damping ratio about
-0.05) and lies in the noise's band. With 0.03 there the filter took that motion for sensor noise, and
-over 200 s without noise the pitch rang to 1.16-1.18 times the band even with the exact model
-(docs/realistic_loop.md); with 0.3 the 200 s run keeps the band (worst 0.53).
+**Process noise on the angles** (``accel_noise`` 0.3 rad/s^2/sqrt(Hz) on roll and pitch, 0.1 on yaw,
+against 0.03 m/s^2/sqrt(Hz) on the positions): the current's Munk moments (C_A(nu_r) nu_r with the
+unknown water velocity) excite roll and pitch, whose restoring mode is lightly damped (1.8 rad/s,
+damping ratio about 0.05) and lies in the noise's band. With 0.03 there the filter took that motion
+for sensor noise, and over 200 s without noise the pitch rang to 1.16-1.18 times the band even with
+the exact model (docs/realistic_loop.md); with 0.3 the 200 s run keeps the band (worst 0.53). Yaw
+has no restoring mode to ring; what the model misses there is the Munk yaw moment of the current's
+direction changes, (Y_vdot - X_udot) u_r v_r = 442 kg x about 0.75 m/s x 0.062 m/s rms (7 deg of a 0.5
+m/s current, new every second), about 0.02 rad/s^2 rms over the 916 kg m^2 of yaw inertia, i.e. an
+intensity of about 0.03. That value let the yaw estimate drift 0.42 rad from the truth in one 200 s
+noisy run (tuning seed 103), and 0.3 makes the estimate follow the noise; 0.1 lies between, and over
+200 s with the paper's noise it left the band on 3 of 16 tuning seeds (101-116) against 5 of 16 with
+0.3, at 7 % less energy (docs/realistic_loop.md, fourth round).
 
 **What it assumes beyond the paper, said plainly**: the vehicle's damping (nominal) and restoring forces
 and the sensor's noise spectrum. The paper's controllers assume M and B only; a variant that
@@ -169,9 +176,9 @@ class HydrodynamicObserver(PythonSlave):
         Parameter("fix_noise_density", 0.08, 6, "m sqrt(s), rad sqrt(s)",
                   "white error the filter assumes, as a density: a fix gets the variance density^2 / fix_period "
                   "(the filter's measurement weight; larger is slower and smoother; > 0)"),
-        Parameter("accel_noise", [0.03, 0.03, 0.03, 0.3, 0.3, 0.3], 6, "m/s^2/sqrt(Hz), rad/s^2/sqrt(Hz)",
+        Parameter("accel_noise", [0.03, 0.03, 0.03, 0.3, 0.3, 0.1], 6, "m/s^2/sqrt(Hz), rad/s^2/sqrt(Hz)",
                   "white acceleration the model misses (fast current changes; on the angles the current's Munk "
-                  "moments, which ring the lightly damped roll and pitch: docs/realistic_loop.md)"),
+                  "moments, which ring the lightly damped roll and pitch, and turn the yaw: docs/realistic_loop.md)"),
         Parameter("bias_walk", 0.01, 6, "m/s/sqrt(s), rad/s^2/sqrt(s)", "random-walk intensity of c: the water's "
                                                                           "velocity on x, y, z; the angular bias d on "
                                                                           "phi, theta, psi"),

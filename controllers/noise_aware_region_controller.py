@@ -36,6 +36,18 @@ Why this keeps the promise |eta - x_d| < b(t) (derivation):
    So delta is the sensor's accuracy bound (for the paper's noise: std 0.071, 3 sigma = 0.21;
    a datasheet figure for a real positioning system) plus the prediction error.
 
+4. The dead zone eps1 counts as much as the margin. Inside |e1| <= eps1 the law has no position
+   feedback ((25): h = max(|e1| - eps1, 0)), so a steady disturbance (the current) leaves the
+   estimated error resting at the zone's edge: over 200 s with the paper's noise (noise seeds 2
+   and 3, delta = 0.1, so eps1' = 0.067) the mean |p - x_d| on x, y, z was 0.065-0.071, while its
+   largest value was only 0.39-0.47 of b(t) - delta. At late times the true error is therefore about
+   eps1' + |p - eta| all along, and the barrier's margin is never reached: the room the estimation
+   error needs must come out of the dead zone, eps1 + max|p - eta| < rho_inf. With the hydrodynamic
+   observer's error over 200 s (rms 0.05-0.09, largest 0.14-0.29 on those seeds) that gives
+   eps1 = 0.03 with delta = 0, the shipped setting of study/systems/noise_aware.toml (the fourth round
+   of docs/realistic_loop.md: the margin delta = 0.1 had cost 9.8 % of the noise-free energy over
+   60 s without being used). eps1 is the paper's parameter of (25); only its value differs.
+
 With the variant's shipped observer (:mod:`controllers.hydrodynamic_observer`, a Kalman observer on
 the vehicle's nominal model that re-processes late fixes itself) the pose is already the present one:
 ``prediction`` stays 0 and |p - eta| is that observer's estimation error.
