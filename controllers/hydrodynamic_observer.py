@@ -192,9 +192,6 @@ class HydrodynamicObserver(PythonSlave):
 
     def setup(self, start_time):
         p = self.p
-        for key in ("model", "damping"):
-            if p[key] not in ("nominal", "truth"):
-                raise ValueError(f"{self.name}: parameter {key!r} = {p[key]!r}: expected 'nominal' or 'truth'")
         require_range(self, "T1", "T1 is a positive-definite diagonal matrix, paper (3)", low=0.0)
         require_range(self, "fix_period", "the least time between two fixes", low=0.0)
         require_range(self, "latency", "the sensor's latency", low=0.0, high=10.0, low_inclusive=True,
@@ -204,6 +201,8 @@ class HydrodynamicObserver(PythonSlave):
         require_range(self, "fix_noise_density", "a noise density (> 0: the gain design needs R > 0)", low=0.0)
         require_range(self, "accel_noise", "an intensity", low=0.0, low_inclusive=True)
         require_range(self, "bias_walk", "an intensity", low=0.0, low_inclusive=True)
+        require_range(self, "correction_time", "a time constant", low=0.0, low_inclusive=True)
+        require_range(self, "design_speed", "a speed", low=0.0, low_inclusive=True)
         try:
             self._hyd = load_hydrodynamics(p["vehicle"], p["model"], p["damping"])
         except ValueError as exc:
@@ -212,8 +211,6 @@ class HydrodynamicObserver(PythonSlave):
         if self._hyd.vehicle.n_thrusters != self.ports["u"].size:
             raise ValueError(f"{self.name}: the vehicle file has {self._hyd.vehicle.n_thrusters} thrusters, input u has "
                              f"{self.ports['u'].size}")
-        require_range(self, "correction_time", "a time constant", low=0.0, low_inclusive=True)
-        require_range(self, "design_speed", "a speed", low=0.0, low_inclusive=True)
         hyd, M = self._hyd, self._hyd.vehicle.M
         # per axis, linearised about rest: damping per unit mass (translational: dD(v)v/dv at the design speed of
         # the water) and restoring stiffness per unit inertia (roll, pitch: d g / d angle at 0, i.e. the metacentric

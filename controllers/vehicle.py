@@ -223,10 +223,14 @@ def load_vehicle(vehicle: str | Path = "", model: str = "truth") -> VehicleModel
     file. ``model``: "truth" (full M_A) or "nominal" (the rounded diagonal M_A of
     ``nominal_model_for_controllers``).
     """
-    if model not in MODELS:
-        raise ValueError(f"model = {model!r}: expected one of {MODELS}")
+    _require_model_choice("model", model)
     data, where, path = _read_vehicle_file(vehicle)
     return _vehicle_of(data, where, path, model)[0]
+
+
+def _require_model_choice(name: str, value: str) -> None:
+    if value not in MODELS:
+        raise ValueError(f"{name} = {value!r}: expected one of {MODELS}")
 
 
 def _vehicle_of(data: dict, where: str, path: Path, model: str) -> tuple[VehicleModel, np.ndarray]:
@@ -320,10 +324,8 @@ def load_hydrodynamics(vehicle: str | Path = "", model: str = "truth", damping: 
     """:class:`Hydrodynamics` of a vehicle file (empty: the project's RexROV): the added mass of ``model``
     (as :func:`load_vehicle`: "truth", the file's full M_A, which D1 lets the controllers know, or "nominal")
     and the damping of ``damping`` ("nominal": ``nominal_model_for_controllers``; "truth": the file's)."""
-    if damping not in MODELS:
-        raise ValueError(f"damping = {damping!r}: expected one of {MODELS}")
-    if model not in MODELS:
-        raise ValueError(f"model = {model!r}: expected one of {MODELS}")
+    _require_model_choice("model", model)
+    _require_model_choice("damping", damping)
     data, where, path = _read_vehicle_file(vehicle)
     base, M_RB = _vehicle_of(data, where, path, model)
     M_A = base.M - M_RB

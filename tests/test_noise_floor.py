@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.signal
 import scipy.stats
 
 from fmu_plant.testing import open_plant
@@ -37,6 +38,12 @@ def test_shares_grow_with_the_run_and_bad_input_is_named(capsys):
     short = noise_floor.noise_reach(runs=300, tf=60.0, seed=3)
     long = noise_floor.noise_reach(runs=300, tf=200.0, seed=3)  # the same draws, continued
     assert np.all(long >= short)
+    # the same draws through scipy's IIR filter (the two sections as one transfer function) and the band
+    a = np.exp(-0.01 / 0.5)
+    white = np.random.default_rng(3).standard_normal((6000, 300, 6))
+    n = scipy.signal.lfilter([(1 - a) ** 2], [1.0, -2 * a, a * a], white, axis=0)
+    band = 1.7 * np.exp(-0.1 * 0.01 * np.arange(6000)) + 0.3
+    np.testing.assert_allclose(short, (np.abs(n).max(axis=2) / band[:, None]).max(axis=0), rtol=1e-9)
     with pytest.raises(ValueError, match="runs=0"):
         noise_floor.noise_reach(runs=0)
     assert noise_floor.main(["--runs", "50", "--tf", "30"]) == 0
