@@ -10,7 +10,17 @@ the share of runs in which some channel's |n(t)| reaches a share of the paper's 
 b(t) = (rho_0 - rho_inf) exp(-mu_rho t) + rho_inf over [0, T]. It runs no loop and no FMU: it is
 an independent reference for the region figures of docs/realistic_loop.md.
 
+With ``--estimator AXIS`` it reports instead the floor of the *best linear estimate* of one axis:
+the same noise, on that one channel, through the steady-state Kalman filter of the variant's
+observer (:func:`controllers.hydrodynamic_observer.axis_design`, the axis's linearised model with
+the given process noise), the vehicle held still, so the estimate's error is the noise's share that
+the filter passes and nothing else. For a linear Gaussian model the Kalman filter is the
+minimum-variance estimator, and an observer that meets a real disturbance (the process noise the
+filter must allow for) has at least this error: the share of runs in which it reaches the band is
+what no tuning of the law can save on that axis (docs/realistic_loop.md, fifth round).
+
     python -m study.noise_floor [--runs 4000] [--tf 200] [--seed 7]
+    python -m study.noise_floor --estimator psi [--accel-noise 0.03] [--bias-walk 0.01] [--runs 2000]
 """
 from __future__ import annotations
 
@@ -20,6 +30,7 @@ import math
 import numpy as np
 
 SHARES = (0.7, 0.8, 0.9, 1.0)
+AXES = ("x", "y", "z", "phi", "theta", "psi")
 
 
 def stationary_std(tau_n: float = 0.5, h_n: float = 0.01) -> float:
@@ -56,12 +67,136 @@ def noise_reach(runs: int = 4000, tf: float = 200.0, seed: int = 7, tau_n: float
     return np.concatenate(out)
 
 
+def estimator_filter(axis: int, accel_noise: float, bias_walk: float, fix_noise_density: float = 0.08,
+                     fix_period: float = 0.01, noise_std: float = 0.071, noise_tau: float = 0.5,
+                     design_speed: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """(Phi, K) of the variant's observer on ``axis`` (0-5: x ... psi) at steady state, as
+    :class:`controllers.hydrodynamic_observer.HydrodynamicObserver` builds it from the project's RexROV
+    file: the per-fix transition Phi (5 x 5, states [p, v, c, n1, n]) and the Kalman gain K (5,)."""
+    from controllers.hydrodynamic_observer import axis_design, axis_model
+    from controllers.vehicle import load_hydrodynamics
+
+    if axis not in range(6):
+        raise ValueError(f"estimator_filter: axis = {axis!r}: expected 0-5 (x, y, z, phi, theta, psi)")
+    for name, value in (("accel_noise", accel_noise), ("bias_walk", bias_walk)):
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ValueError(f"estimator_filter: {name} = {value!r}: expected a finite intensity >= 0")
+    hyd = load_hydrodynamics("", "truth", "nominal")
+    M = hyd.vehicle.M
+    speed = design_speed if axis < 3 else 0.0
+    k = (hyd.D_lin[axis] + 2.0 * hyd.D_quad[axis] * speed) / M[axis, axis]
+    stiff = 0.0
+    if axis in (3, 4):  # roll, pitch: the metacentric restoring moment per unit inertia, as the observer
+        dq = np.zeros(6)
+        dq[axis] = 1e-6
+        stiff = max((hyd.restoring(dq)[axis] - hyd.restoring(-dq)[axis]) / 2e-6 / M[axis, axis], 0.0)
+    args = (fix_period, noise_std, noise_tau, accel_noise, bias_walk, fix_noise_density / math.sqrt(fix_period),
+            k, stiff, axis < 3)
+    Phi = axis_model(*args)[0]
+    K, _ = axis_design(*args)
+    return Phi, K
+
+
+def estimator_reach(axis: int, accel_noise: float, bias_walk: float, runs: int = 2000, tf: float = 200.0,
+                    seed: int = 7, tau_n: float = 0.5, h_n: float = 0.01, rho_0: float = 2.0, rho_inf: float = 0.3,
+                    mu_rho: float = 0.1, fix_period: float | None = None, latency: float = 0.0,
+                    fix_noise_density: float = 0.08, batch: int = 1000) -> np.ndarray:
+    """The largest |p_hat(t) - p(t)| / b(t) over [0, tf] of each of ``runs`` runs: one channel of the
+    paper's noise (drawn as :func:`noise_reach` draws it) into the steady-state Kalman filter of
+    :func:`estimator_filter`, the truth p = 0. A fix is taken every ``fix_period`` (s; default h_n, every
+    noise sample) and describes the noise ``latency`` s before its delivery; between fixes the estimate is
+    the filter's prediction from the last fix's time (the observer's propagation of a still vehicle). The
+    filter starts from zero, as the noise does; the error is read at every noise grid point."""
+    fix_period = h_n if fix_period is None else fix_period
+    if runs < 1 or tf <= 0 or h_n <= 0 or tau_n <= 0:
+        raise ValueError(f"estimator_reach: need runs >= 1, tf > 0, h_n > 0, tau_n > 0 (got runs={runs}, tf={tf}, "
+                         f"h_n={h_n}, tau_n={tau_n})")
+    every, lag = int(round(fix_period / h_n)), int(round(latency / h_n))
+    if every < 1 or abs(every * h_n - fix_period) > 1e-9 * fix_period or lag < 0 or abs(lag * h_n - latency) > 1e-9:
+        raise ValueError(f"estimator_reach: fix_period = {fix_period!r} s and latency = {latency!r} s must be "
+                         f"whole multiples (>= 1 and >= 0) of the noise grid h_n = {h_n} s")
+    Phi, K = estimator_filter(axis, accel_noise, bias_walk, fix_noise_density, fix_period=fix_period, noise_tau=tau_n)
+    Phi_h = estimator_filter(axis, accel_noise, bias_walk, fix_noise_density, fix_period=h_n,
+                             noise_tau=tau_n)[0]  # the prediction over one grid step
+    H = np.array([1.0, 0.0, 0.0, 0.0, 1.0])
+    A = (np.eye(5) - np.outer(K, H)) @ Phi  # x+_k = A x+_(k-1) + K y_k
+    rng = np.random.default_rng(seed)
+    a = math.exp(-h_n / tau_n)
+    steps = int(round(tf / h_n))
+    inv_b = 1.0 / ((rho_0 - rho_inf) * np.exp(-mu_rho * np.arange(steps) * h_n) + rho_inf)
+    ahead = np.linalg.matrix_power(Phi_h, lag).T
+    step_T = Phi_h.T
+    out = []
+    for start in range(0, runs, batch):
+        n = min(batch, runs - start)
+        y1, y, x, worst = np.zeros(n), np.zeros(n), np.zeros((n, 5)), np.zeros(n)
+        past = np.zeros((lag + 1, n))  # the noise of the last lag + 1 grid points, for late fixes
+        now = np.zeros((n, 5))  # the estimate at the present grid point
+        for k in range(steps):
+            y1 = a * y1 + (1 - a) * rng.standard_normal(n)
+            y = a * y + (1 - a) * y1
+            past[k % (lag + 1)] = y
+            if every == 1 and lag == 0:  # a fix at every grid point: the filter's own recursion
+                x = x @ A.T + y[:, None] * K
+                now = x
+            else:
+                now = now @ step_T
+                if k - lag >= every and (k - lag) % every == 0:  # a fix of the noise at k - lag arrives
+                    x = x @ A.T + past[(k - lag) % (lag + 1)][:, None] * K
+                    now = x @ ahead
+            np.maximum(worst, np.abs(now[:, 0]) * inv_b[k], out=worst)
+        out.append(worst)
+    return np.concatenate(out)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m study.noise_floor", description=__doc__.split("\n\n")[0])
     p.add_argument("--runs", type=int, default=4000, help="independent noise draws (default 4000)")
     p.add_argument("--tf", type=float, default=200.0, help="run length in s (default 200, the paper's)")
     p.add_argument("--seed", type=int, default=7, help="seed of the draws (not the FMU's seed_noise)")
+    p.add_argument("--estimator", choices=AXES, help="the floor of the variant's observer on this axis instead: "
+                                                     "its steady Kalman estimate of a still vehicle under the noise")
+    p.add_argument("--accel-noise", type=float, default=None,
+                   help="with --estimator: the filter's process noise (m/s^2 or rad/s^2 per sqrt(Hz); default the "
+                        "observer's for the axis)")
+    p.add_argument("--bias-walk", type=float, default=None,
+                   help="with --estimator: the random-walk intensity of c (default the observer's, 0.01)")
+    p.add_argument("--sensing", choices=("ideal", "acoustic"), default="ideal",
+                   help="with --estimator: a fix at every noise sample (ideal, default) or the acoustic case of "
+                        "python -m study.realistic (a fix every 0.5 s, 0.3 s late, with the observer's acoustic "
+                        "fix weight)")
     args = p.parse_args(argv)
+    if args.estimator is None and (args.accel_noise is not None or args.bias_walk is not None
+                                   or args.sensing != "ideal"):
+        p.error("--accel-noise, --bias-walk and --sensing need --estimator AXIS")
+    if args.estimator is not None:
+        from controllers.hydrodynamic_observer import HydrodynamicObserver
+        defaults = {q.name: q.start for q in HydrodynamicObserver.PARAMETERS}
+        axis = AXES.index(args.estimator)
+
+        def of_axis(value):  # a 6-vector parameter's default may be one number for all axes
+            return value[axis] if isinstance(value, (list, tuple)) else value
+
+        accel = of_axis(defaults["accel_noise"]) if args.accel_noise is None else args.accel_noise
+        walk = of_axis(defaults["bias_walk"]) if args.bias_walk is None else args.bias_walk
+        fixes = {"fix_period": defaults["fix_period"], "latency": defaults["latency"],
+                 "fix_noise_density": of_axis(defaults["fix_noise_density"])}
+        if args.sensing == "acoustic":
+            from study.realistic import HYDRODYNAMIC_OBSERVER, SENSING_OBSERVER
+            told = SENSING_OBSERVER[HYDRODYNAMIC_OBSERVER]["acoustic"]
+            fixes = {name: float(told[f"observer.{name}"]) for name in fixes}
+        try:
+            worst = estimator_reach(axis, accel, walk, args.runs, args.tf, args.seed, **fixes)
+        except ValueError as exc:
+            p.error(str(exc))
+        print(f"the variant's observer on {args.estimator} (steady Kalman filter, process noise {accel:g}, bias walk "
+              f"{walk:g}; a fix every {fixes['fix_period']:g} s, {fixes['latency']:g} s late, weight "
+              f"{fixes['fix_noise_density']:g}), a still vehicle under the paper's noise on that channel, {args.runs} "
+              f"runs of {args.tf:g} s, against b(t) = 1.7 exp(-0.1 t) + 0.3:")
+        for share in SHARES:
+            print(f"  runs in which max |error(t)| / b(t) reaches {share:.1f}: {np.mean(worst >= share):.3f}")
+        print(f"  median over runs of max |error(t)| / b(t): {np.median(worst):.3f}")
+        return 0
     try:
         worst = noise_reach(args.runs, args.tf, args.seed)
     except ValueError as exc:
