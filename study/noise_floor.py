@@ -43,25 +43,37 @@ def stationary_std(tau_n: float = 0.5, h_n: float = 0.01) -> float:
     return math.sqrt((1 - a) ** 4 * (1 + a * a) / (1 - a * a) ** 3)
 
 
+def _check_run(where: str, runs: int, tf: float, h_n: float, tau_n: float) -> int:
+    """The number of noise draws over [0, tf], after the checks that name a bad value."""
+    if not (isinstance(runs, int) and runs >= 1):
+        raise ValueError(f"{where}: runs = {runs!r}: expected a whole number >= 1 (runs=0 draws nothing)")
+    for name, value in (("tf", tf), ("h_n", h_n), ("tau_n", tau_n)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{where}: {name} = {value!r} s: expected a finite time > 0")
+    if tf < h_n:
+        raise ValueError(f"{where}: tf = {tf!r} s is shorter than the noise grid h_n = {h_n} s: no noise sample")
+    return int(round(tf / h_n))
+
+
 def noise_reach(runs: int = 4000, tf: float = 200.0, seed: int = 7, tau_n: float = 0.5, h_n: float = 0.01,
                 rho_0: float = 2.0, rho_inf: float = 0.3, mu_rho: float = 0.1, channels: int = 6,
                 batch: int = 1000) -> np.ndarray:
-    """The largest max_channel |n(t)| / b(t) over [0, tf] of each of ``runs`` independent runs."""
-    if runs < 1 or tf <= 0 or h_n <= 0 or tau_n <= 0:
-        raise ValueError(f"noise_reach: need runs >= 1, tf > 0, h_n > 0, tau_n > 0 (got runs={runs}, tf={tf}, "
-                         f"h_n={h_n}, tau_n={tau_n})")
+    """The largest max_channel |n(t)| / b(t) over [0, tf] of each of ``runs`` independent runs.
+
+    As in the FMU, n = 0 on [0, h_n) and n holds the value after k draws on [k h_n, (k + 1) h_n): the
+    grid points 0, h_n, ..., tf are its every value."""
+    steps = _check_run("noise_reach", runs, tf, h_n, tau_n)
     rng = np.random.default_rng(seed)
     a = math.exp(-h_n / tau_n)
-    steps = int(round(tf / h_n))
-    t = np.arange(steps) * h_n
+    t = np.arange(1, steps + 1) * h_n  # the value after k draws holds from k h_n on (after 0 draws: 0)
     inv_b = 1.0 / ((rho_0 - rho_inf) * np.exp(-mu_rho * t) + rho_inf)
     out = []
     for start in range(0, runs, batch):
         n = min(batch, runs - start)
         y1, y, worst = np.zeros((n, channels)), np.zeros((n, channels)), np.zeros(n)
-        for k in range(steps):  # n(t) = y_k on [k h_n, (k + 1) h_n): the grid points are its every value
+        for k in range(steps):
             y1 = a * y1 + (1 - a) * rng.standard_normal((n, channels))
-            y = a * y + (1 - a) * y1
+            y = a * y + (1 - a) * y1  # the noise from (k + 1) h_n on
             np.maximum(worst, np.abs(y).max(axis=1) * inv_b[k], out=worst)
         out.append(worst)
     return np.concatenate(out)
@@ -79,8 +91,8 @@ def estimator_filter(axis: int, accel_noise: float, bias_walk: float, fix_noise_
     if axis not in range(6):
         raise ValueError(f"estimator_filter: axis = {axis!r}: expected 0-5 (x, y, z, phi, theta, psi)")
     for name, value in (("accel_noise", accel_noise), ("bias_walk", bias_walk)):
-        if not (math.isfinite(value) and value >= 0.0):
-            raise ValueError(f"estimator_filter: {name} = {value!r}: expected a finite intensity >= 0")
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and 0.0 <= value <= 1e3):
+            raise ValueError(f"estimator_filter: {name} = {value!r}: expected a finite intensity in [0, 1e3]")
     hyd = load_hydrodynamics("", "truth", "nominal")
     M = hyd.vehicle.M
     speed = design_speed if axis < 3 else 0.0
@@ -108,43 +120,51 @@ def estimator_reach(axis: int, accel_noise: float, bias_walk: float, runs: int =
     the filter's prediction from the last fix's time (the observer's propagation of a still vehicle). The
     filter starts from zero, as the noise does; the error is read at every noise grid point."""
     fix_period = h_n if fix_period is None else fix_period
-    if runs < 1 or tf <= 0 or h_n <= 0 or tau_n <= 0:
-        raise ValueError(f"estimator_reach: need runs >= 1, tf > 0, h_n > 0, tau_n > 0 (got runs={runs}, tf={tf}, "
-                         f"h_n={h_n}, tau_n={tau_n})")
+    steps = _check_run("estimator_reach", runs, tf, h_n, tau_n)
+    for name, value, low in (("fix_period", fix_period, 0.0), ("fix_noise_density", fix_noise_density, 0.0)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > low):
+            raise ValueError(f"estimator_reach: {name} = {value!r}: expected a finite value > 0")
+    if not (isinstance(latency, (int, float)) and math.isfinite(latency) and 0.0 <= latency <= 10.0):
+        raise ValueError(f"estimator_reach: latency = {latency!r} s: expected 0-10 s (the observer's range)")
     every, lag = int(round(fix_period / h_n)), int(round(latency / h_n))
-    if every < 1 or abs(every * h_n - fix_period) > 1e-9 * fix_period or lag < 0 or abs(lag * h_n - latency) > 1e-9:
+    if every < 1 or abs(every * h_n - fix_period) > 1e-9 * fix_period or abs(lag * h_n - latency) > 1e-9:
         raise ValueError(f"estimator_reach: fix_period = {fix_period!r} s and latency = {latency!r} s must be "
                          f"whole multiples (>= 1 and >= 0) of the noise grid h_n = {h_n} s")
+    if every + lag > steps:
+        raise ValueError(f"estimator_reach: tf = {tf!r} s ends before the first fix arrives (fix_period {fix_period} s "
+                         f"+ latency {latency} s): the filter would never see the noise")
     Phi, K = estimator_filter(axis, accel_noise, bias_walk, fix_noise_density, fix_period=fix_period, noise_tau=tau_n)
     Phi_h = estimator_filter(axis, accel_noise, bias_walk, fix_noise_density, fix_period=h_n,
                              noise_tau=tau_n)[0]  # the prediction over one grid step
     H = np.array([1.0, 0.0, 0.0, 0.0, 1.0])
-    A = (np.eye(5) - np.outer(K, H)) @ Phi  # x+_k = A x+_(k-1) + K y_k
+    A = (np.eye(5) - np.outer(K, H)) @ Phi  # x+_m = A x+_(m-1) + K y_m
     rng = np.random.default_rng(seed)
     a = math.exp(-h_n / tau_n)
-    steps = int(round(tf / h_n))
-    inv_b = 1.0 / ((rho_0 - rho_inf) * np.exp(-mu_rho * np.arange(steps) * h_n) + rho_inf)
+    inv_b = 1.0 / ((rho_0 - rho_inf) * np.exp(-mu_rho * np.arange(steps + 1) * h_n) + rho_inf)
     ahead = np.linalg.matrix_power(Phi_h, lag).T
     step_T = Phi_h.T
     out = []
     for start in range(0, runs, batch):
         n = min(batch, runs - start)
         y1, y, x, worst = np.zeros(n), np.zeros(n), np.zeros((n, 5)), np.zeros(n)
-        past = np.zeros((lag + 1, n))  # the noise of the last lag + 1 grid points, for late fixes
+        past = np.zeros((lag + 1, n))  # the noise of the last lag + 1 grid points (after k draws at k), for late fixes
         now = np.zeros((n, 5))  # the estimate at the present grid point
-        for k in range(steps):
-            y1 = a * y1 + (1 - a) * rng.standard_normal(n)
-            y = a * y + (1 - a) * y1
-            past[k % (lag + 1)] = y
-            if every == 1 and lag == 0:  # a fix at every grid point: the filter's own recursion
-                x = x @ A.T + y[:, None] * K
-                now = x
+        for k in range(steps + 1):  # grid point k: the noise after k draws (as the FMU, docs/plant.md)
+            if every == 1 and lag == 0:  # a fix at every grid point after t0: the filter's own recursion
+                if k:
+                    x = x @ A.T + y[:, None] * K
+                    now = x
             else:
-                now = now @ step_T
-                if k - lag >= every and (k - lag) % every == 0:  # a fix of the noise at k - lag arrives
+                if k:
+                    now = now @ step_T
+                if k - lag >= every and (k - lag) % every == 0:  # the sample taken at (k - lag) h_n arrives
                     x = x @ A.T + past[(k - lag) % (lag + 1)][:, None] * K
                     now = x @ ahead
             np.maximum(worst, np.abs(now[:, 0]) * inv_b[k], out=worst)
+            if k < steps:
+                y1 = a * y1 + (1 - a) * rng.standard_normal(n)
+                y = a * y + (1 - a) * y1
+                past[(k + 1) % (lag + 1)] = y
         out.append(worst)
     return np.concatenate(out)
 
@@ -187,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
             fixes = {name: float(told[f"observer.{name}"]) for name in fixes}
         try:
             worst = estimator_reach(axis, accel, walk, args.runs, args.tf, args.seed, **fixes)
-        except ValueError as exc:
+        except (ValueError, OverflowError, np.linalg.LinAlgError) as exc:
             p.error(str(exc))
         print(f"the variant's observer on {args.estimator} (steady Kalman filter, process noise {accel:g}, bias walk "
               f"{walk:g}; a fix every {fixes['fix_period']:g} s, {fixes['latency']:g} s late, weight "

@@ -8,11 +8,14 @@ law or master. What it cannot show is the loop's answer to a different estimate:
 recorded one. Use it to find where an estimate's error comes from and to sort candidates, then run the
 loop on the few that are left (docs/realistic_loop.md, fifth round, did so).
 
-The slave is rebuilt from the run's metadata (`.meta.json` beside each record: the slave's class,
-the system file's parameters and the run's ``--set`` overrides, the step and the connections); its
-inputs come from the columns of their sources, which must be recorded at every communication point
+The slave (one of the kit's Python slaves: a class of ``controllers``, ``cosim`` or ``study``, the only
+modules the replay imports, since a crafted ``.meta.json`` must run nothing) is rebuilt from the run's
+metadata (`.meta.json` beside each record: the slave's class, the system file's parameters and the
+run's ``--set`` overrides, the step and the connections); its inputs come from the columns of their
+sources, which must be recorded at every communication point
 (``decimation = 1``). An input whose source is not recorded (in the shipped variant the observer's
-thrust comes through ``thrust_to_observer``) is named with ``--input NAME=SLAVE.PORT``.
+thrust comes through ``thrust_to_observer``) is named with ``--input NAME=SLAVE.PORT``. It reproduces
+the Gauss-Seidel exchange without connection delays (the shipped systems'); anything else is refused.
 
     python -m study.observer_replay RUN_DIR [--slave observer] [--set observer.accel_noise=[...]]
         [--input u=controller.u] [--compare x1_hat=plant.eta] [--after 30] [--stop T]
@@ -21,13 +24,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import math
 from pathlib import Path
 
 import numpy as np
 
 from cosim.slave import PythonSlave
-from cosim.systemfile import module_allowed, parse_override
+from cosim.systemfile import parse_override
 from study.metrics import MetricsError, Recording
 
 
@@ -35,8 +39,37 @@ class ReplayError(ValueError):
     """A run that cannot be replayed: the message names the file, slave, port or value."""
 
 
-def _slave_class(meta: dict, slave: str):
-    classes = meta.get("slaves") or {}
+KIT_PACKAGES = ("controllers", "cosim", "study")  # the packages whose slave classes the replay may import
+
+
+def _require(meta: dict, key: str, kind, where: str, default=None):
+    value = meta.get(key, default)
+    if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
+        raise ReplayError(f"{where}: {key} = {value!r}: expected {getattr(kind, '__name__', kind)}")
+    return value
+
+
+def _kit_module(module: str, slave: str) -> str:
+    """Why ``module`` may not be imported (None: it may): only a module of the kit's own packages, found in
+    the directory that package was imported from (a file of the same name elsewhere on the path, a
+    namespace package or a ``__main__`` runs nothing)."""
+    parts = module.split(".")
+    if parts[0] not in KIT_PACKAGES or "__main__" in parts or not all(p.isidentifier() for p in parts):
+        return (f"slave {slave!r}: module {module!r} is not one of the kit's ({', '.join(KIT_PACKAGES)}); the replay "
+                f"imports only those, because importing runs code (docs/security.md)")
+    top = importlib.import_module(parts[0])  # the kit's own package, already on the path of this program
+    home = Path(next(iter(getattr(top, "__path__", [])), "")).resolve()
+    try:
+        spec = importlib.util.find_spec(module)  # imports the parents (the kit's packages), not the module
+    except (ImportError, ValueError):
+        spec = None
+    if spec is None or not spec.origin or not Path(spec.origin).resolve().is_relative_to(home):
+        return f"slave {slave!r}: module {module!r} is not a file of the kit's package {parts[0]} ({home})"
+    return ""
+
+
+def _slave_class(meta: dict, slave: str, where: str):
+    classes = _require(meta, "slaves", dict, where)
     if slave not in classes:
         raise ReplayError(f"the run has no slave {slave!r} (its slaves: {', '.join(sorted(classes)) or 'none recorded'})")
     target = classes[slave]
@@ -44,9 +77,9 @@ def _slave_class(meta: dict, slave: str):
         raise ReplayError(f"slave {slave!r} is {target!r}, not a Python slave (package.module:Class): only Python "
                           f"slaves can be replayed")
     module, name = target.split(":")
-    if not module_allowed(module, []):  # importing runs code: a crafted .meta.json names no module of its own
-        raise ReplayError(f"slave {slave!r}: module {module!r} is not part of an installed package; the replay "
-                          f"imports only those (docs/security.md)")
+    refusal = _kit_module(module, slave)
+    if refusal:
+        raise ReplayError(refusal)
     try:
         cls = getattr(importlib.import_module(module), name, None)
     except ImportError as exc:
@@ -57,23 +90,37 @@ def _slave_class(meta: dict, slave: str):
     return cls
 
 
-def _parameters(meta: dict, slave: str, overrides) -> dict:
-    params = dict((meta.get("parameters") or {}).get(slave, {}))
-    for text in list(meta.get("overrides") or []) + list(overrides):
+def _parameters(meta: dict, slave: str, overrides, where: str) -> dict:
+    params = _require(meta, "parameters", dict, where, {})
+    own = params.get(slave, {})
+    if not isinstance(own, dict):
+        raise ReplayError(f"{where}: parameters.{slave} = {own!r}: expected a table of parameters")
+    params = dict(own)
+    recorded = _require(meta, "overrides", list, where, [])
+    for text, from_user in [(t, False) for t in recorded] + [(t, True) for t in overrides]:
+        label = "--set" if from_user else f"{where}: overrides"
         try:
             target, var, value = parse_override(text)
         except ValueError as exc:
-            raise ReplayError(f"--set {text!r}: {exc}") from None
+            raise ReplayError(f"{label} {text!r}: {exc}") from None
         if target == slave:
             params[var] = value
+        elif from_user:  # a typo would leave the candidate untried and say nothing
+            raise ReplayError(f"--set {text!r}: the replay runs slave {slave!r} only; set its parameters as "
+                              f"{slave}.NAME=VALUE")
     return params
 
 
-def _sources(meta: dict, slave: str, inputs: dict[str, str]) -> dict[str, str]:
+def _sources(meta: dict, slave: str, inputs: dict[str, str], where: str) -> dict[str, str]:
     found = {}
-    for text in meta.get("connections") or []:
+    for text in _require(meta, "connections", list, where, []):
+        if not isinstance(text, str) or "->" not in text:
+            raise ReplayError(f"{where}: connection {text!r}: expected 'slave.port -> slave.port'")
         source, _, target = (s.strip() for s in text.partition("->"))
         if target.startswith(slave + "."):
+            if " " in target:  # "(delay N)": the master shifts it; the replay would not
+                raise ReplayError(f"{where}: connection {text!r} has a delay; the replay feeds inputs at their own "
+                                  f"point and cannot reproduce it")
             found[target[len(slave) + 1:]] = source
     found.update(inputs)
     return found
@@ -84,34 +131,62 @@ def replay(run_dir, slave: str = "observer", overrides=(), inputs: dict[str, str
     """Re-run ``slave`` of the run in ``run_dir`` on its recorded inputs, with the run's parameters and then
     ``overrides`` ("slave.var=VALUE"). Returns (time [s], {output: array (N, size)}, the parameters used).
     Its outputs are taken at every communication point after the inputs of that point are set, as the
-    master does; ``stop`` (s) ends the replay early."""
+    Gauss-Seidel master does for a slave whose feedthrough inputs come from slaves before it; ``stop`` (s)
+    ends the replay early."""
     try:
         rec = Recording.from_path(run_dir)
     except MetricsError as exc:
         raise ReplayError(str(exc)) from None
     table = rec.tables[0]  # the record with the most rows: every communication point if any is
     meta = table.meta
-    if not meta:
-        raise ReplayError(f"{table.path}: no .meta.json beside it; the replay needs the run's metadata")
-    cls = _slave_class(meta, slave)
-    params = _parameters(meta, slave, overrides)
+    where = f"{table.path}.meta.json"
+    if not isinstance(meta, dict) or not meta:
+        raise ReplayError(f"{table.path}: no usable .meta.json beside it; the replay needs the run's metadata")
+    cls = _slave_class(meta, slave, where)
+    params = _parameters(meta, slave, overrides, where)
     step = meta.get("step")
-    if not (isinstance(step, (int, float)) and step > 0):
-        raise ReplayError(f"{table.path}.meta.json: step = {step!r}: expected a positive number of seconds")
-    if table.meta.get("decimation", 1) != 1:
-        raise ReplayError(f"{table.path}: recorded every {table.meta['decimation']}th point; the replay needs a "
-                          f"record of every communication point (decimation = 1)")
+    if not (isinstance(step, (int, float)) and not isinstance(step, bool) and math.isfinite(step) and step > 0):
+        raise ReplayError(f"{where}: step = {step!r}: expected a finite positive number of seconds")
+    decimation = meta.get("decimation", 1)
+    if decimation != 1:
+        raise ReplayError(f"{table.path}: recorded with decimation = {decimation!r} (every {decimation}th point); the "
+                          f"replay needs a record of every communication point (decimation = 1)")
+    exchange = meta.get("exchange", "gauss-seidel")
+    if exchange != "gauss-seidel":
+        raise ReplayError(f"{where}: exchange = {exchange!r}: the replay reproduces the Gauss-Seidel exchange only")
+    grid = table.time[0] + step * np.arange(len(table.time))
+    off = np.flatnonzero(np.abs(table.time - grid) > 1e-6 * step)
+    if off.size:
+        j = int(off[0])
+        raise ReplayError(f"{table.path}: row {j + 2} is at t = {float(table.time[j]):.9g} s, not on the step's grid "
+                          f"{float(grid[j]):.9g} s (step {step} s from {float(table.time[0]):.9g} s): rows are missing "
+                          f"or the step is wrong")
+    rows = meta.get("rows")
+    if isinstance(rows, int) and rows != len(table.time):
+        raise ReplayError(f"{table.path}: {len(table.time)} rows, its metadata says rows = {rows}: the file is cut")
     try:
         obj = cls(slave, **params)
     except Exception as exc:  # the slave's own parameter check
         raise ReplayError(f"slave {slave!r} with parameters {params}: {exc}") from None
-    sources = _sources(meta, slave, inputs or {})
+    names = {port.name for port in cls.INPUTS}
+    for name in inputs or {}:
+        if name not in names:
+            raise ReplayError(f"--input {name}=...: slave {slave!r} has no input {name!r} (its inputs: "
+                              f"{', '.join(sorted(names))})")
+    sources = _sources(meta, slave, inputs or {}, where)
+    order = _require(meta, "evaluation_order", list, where, [])
+    feedthrough = {i for outs in (getattr(cls, "FEEDTHROUGH", {}) or {}).values() for i in outs}
     signals = {}
     for port in cls.INPUTS:
         source = sources.get(port.name)
         if source is None:
             raise ReplayError(f"input {slave}.{port.name} has no connection in the run; name its recorded source "
                               f"with --input {port.name}=SLAVE.PORT")
+        src_slave = source.split(".", 1)[0]
+        if (port.name in feedthrough and slave in order and src_slave in order
+                and order.index(src_slave) > order.index(slave)):
+            raise ReplayError(f"input {slave}.{port.name} reaches an output at once, and its source {source} is "
+                              f"evaluated after {slave} in the run: the run used its older value, the replay cannot")
         data = table.signal(source)
         if data is None:
             raise ReplayError(f"input {slave}.{port.name}: its source {source} is not in {table.path.name} (recorded: "
@@ -123,6 +198,10 @@ def replay(run_dir, slave: str = "observer", overrides=(), inputs: dict[str, str
         signals[port.name] = data
     n = len(table.time)
     if stop is not None:
+        if not (isinstance(stop, (int, float)) and math.isfinite(stop) and table.time[0] <= stop):
+            raise ReplayError(f"--stop {stop!r}: expected a time from the record's start {table.time[0]:g} s on")
+        if stop > table.time[-1] + 0.5 * step:
+            raise ReplayError(f"--stop {stop!r}: the record ends at {table.time[-1]:g} s")
         n = min(n, int(math.floor((stop - table.time[0]) / step + 1e-9)) + 1)
     try:
         obj.setup(float(table.time[0]))
@@ -158,6 +237,11 @@ def compare(run_dir, time: np.ndarray, out: dict[str, np.ndarray], output: str, 
     if ref is None:
         raise ReplayError(f"--compare {output}={reference}: {reference} is not recorded at every point")
     ref = ref.reshape(len(rec.tables[0].time), -1)[: len(time)]
+    if ref.shape[1] != out[output].shape[1]:
+        raise ReplayError(f"--compare {output}={reference}: {output} has {out[output].shape[1]} components, "
+                          f"{reference} {ref.shape[1]}")
+    if not (isinstance(after, (int, float)) and math.isfinite(after)):
+        raise ReplayError(f"--after {after!r}: expected a time in s")
     keep = time >= after
     if not keep.any():
         raise ReplayError(f"--after {after}: the replay ends at {time[-1]:g} s")
@@ -171,6 +255,8 @@ def compare(run_dir, time: np.ndarray, out: dict[str, np.ndarray], output: str, 
         idx = np.searchsorted(time, table.time)
         ok = (idx < len(time)) & (table.time >= after)
         ok[ok] &= np.isclose(time[idx[ok]], table.time[ok], atol=1e-9)
+        if not ok.any():
+            continue
         loop = loop.reshape(len(table.time), -1)[ok]
         d_loop = loop - ref[idx[ok]]
         result["in_loop"] = {"file": name, "rms": np.sqrt(np.mean(d_loop ** 2, axis=0)).tolist(),

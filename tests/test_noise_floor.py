@@ -42,7 +42,7 @@ def test_shares_grow_with_the_run_and_bad_input_is_named(capsys):
     a = np.exp(-0.01 / 0.5)
     white = np.random.default_rng(3).standard_normal((6000, 300, 6))
     n = scipy.signal.lfilter([(1 - a) ** 2], [1.0, -2 * a, a * a], white, axis=0)
-    band = 1.7 * np.exp(-0.1 * 0.01 * np.arange(6000)) + 0.3
+    band = 1.7 * np.exp(-0.1 * 0.01 * np.arange(1, 6001)) + 0.3  # n[j], after j + 1 draws, holds from (j + 1) h_n on
     np.testing.assert_allclose(short, (np.abs(n).max(axis=2) / band[:, None]).max(axis=0), rtol=1e-9)
     with pytest.raises(ValueError, match="runs=0"):
         noise_floor.noise_reach(runs=0)
@@ -50,25 +50,34 @@ def test_shares_grow_with_the_run_and_bad_input_is_named(capsys):
     assert "reaches 1.0" in capsys.readouterr().out
 
 
-def test_the_estimator_floor_is_the_observers_filter_on_the_same_draws():
-    """--estimator: the filter is the observer's own at steady state, its error on the module's draws
-    equals scipy's state-space simulation of the same filter, and with a process noise so large that
-    the filter follows the measurement it is the one-channel noise floor of the same draws."""
+@pytest.mark.parametrize("sensing", ["ideal", "acoustic"])
+def test_the_estimator_floor_uses_the_observers_own_gains(sensing):
     from controllers.hydrodynamic_observer import HydrodynamicObserver
+    from study.realistic import HYDRODYNAMIC_OBSERVER, SENSING_OBSERVER
 
-    obs = HydrodynamicObserver("obs")
+    told = {k.split(".", 1)[1]: float(v) for k, v in SENSING_OBSERVER[HYDRODYNAMIC_OBSERVER][sensing].items()
+            if k in ("observer.fix_period", "observer.fix_noise_density")}
+    obs = HydrodynamicObserver("obs", **told)
     obs.setup(0.0)
-    for axis in (0, 5):
-        _, K = noise_floor.estimator_filter(axis, obs.p["accel_noise"][axis], obs.p["bias_walk"][axis])
-        np.testing.assert_allclose(K, obs._steady_gains[axis], rtol=1e-9)
+    density = np.broadcast_to(obs.p["fix_noise_density"], (6,))
+    for axis in range(6):
+        _, K = noise_floor.estimator_filter(axis, obs.p["accel_noise"][axis], obs.p["bias_walk"][axis], density[axis],
+                                            fix_period=obs.p["fix_period"])
+        np.testing.assert_allclose(K, obs._steady_gains[axis], rtol=1e-9, err_msg=f"axis {axis}")
+
+
+def test_the_estimator_floor_is_the_filter_on_the_same_draws():
+    """Its error on the module's draws equals scipy's state-space simulation of the same filter (the
+    FMU's noise after k draws fixed at k h_n, k >= 1), and with a process noise so large that the filter
+    follows the measurement it is the one-channel noise floor of the same draws."""
     runs, tf = 12, 40.0
     ours = noise_floor.estimator_reach(5, 0.1, 0.01, runs=runs, tf=tf, seed=4)
     Phi, K = noise_floor.estimator_filter(5, 0.1, 0.01)
     A = (np.eye(5) - np.outer(K, [1.0, 0.0, 0.0, 0.0, 1.0])) @ Phi
     steps, a = 4000, np.exp(-0.01 / 0.5)
     white = np.random.default_rng(4).standard_normal((steps, runs))
-    n = scipy.signal.lfilter([(1 - a) ** 2], [1.0, -2 * a, a * a], white, axis=0)
-    band = 1.7 * np.exp(-0.1 * 0.01 * np.arange(steps)) + 0.3
+    n = scipy.signal.lfilter([(1 - a) ** 2], [1.0, -2 * a, a * a], white, axis=0)  # n[j]: after j + 1 draws
+    band = 1.7 * np.exp(-0.1 * 0.01 * np.arange(1, steps + 1)) + 0.3
     system = (A, K[:, None], A[:1], K[:1, None], 0.01)  # state x+_(k-1), output x+_k[0]
     theirs = [np.max(np.abs(scipy.signal.dlsim(system, n[:, j])[1][:, 0]) / band) for j in range(runs)]
     np.testing.assert_allclose(ours, theirs, rtol=1e-9)
@@ -81,13 +90,22 @@ def test_the_estimator_floor_is_the_observers_filter_on_the_same_draws():
 def test_the_estimator_floor_names_bad_input(capsys):
     with pytest.raises(ValueError, match="axis = 6"):
         noise_floor.estimator_filter(6, 0.1, 0.01)
-    with pytest.raises(ValueError, match="accel_noise = -1"):
-        noise_floor.estimator_reach(5, -1.0, 0.01, runs=2, tf=1.0)
-    with pytest.raises(ValueError, match="runs=0"):
-        noise_floor.estimator_reach(5, 0.1, 0.01, runs=0)
+    for kwargs, text in [({"accel_noise": -1.0}, "accel_noise = -1"), ({"accel_noise": 1e300}, "accel_noise = 1e"),
+                         ({"runs": 0}, "runs = 0"), ({"tf": float("nan")}, "tf = nan"),
+                         ({"tf": float("inf")}, "tf = inf"), ({"tf": 0.004}, "shorter than the noise grid"),
+                         ({"fix_period": 0.505}, "fix_period = 0.505"), ({"latency": 11.0}, "latency = 11.0"),
+                         ({"fix_noise_density": 0.0}, "fix_noise_density = 0.0"),
+                         ({"fix_period": 0.5, "latency": 0.3, "tf": 0.7}, "ends before the first fix")]:
+        args = {"accel_noise": 0.1, "runs": 2, "tf": 1.0, **kwargs}
+        accel = args.pop("accel_noise")
+        with pytest.raises(ValueError, match=text):
+            noise_floor.estimator_reach(5, accel, 0.01, **args)
     with pytest.raises(SystemExit):
         noise_floor.main(["--accel-noise", "0.1"])
     assert "need --estimator" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        noise_floor.main(["--tf", "inf"])
+    assert "tf = inf" in capsys.readouterr().err
     assert noise_floor.main(["--estimator", "psi", "--runs", "20", "--tf", "20"]) == 0
     out = capsys.readouterr().out
     assert "on psi" in out and "process noise 0.1," in out and "reaches 1.0" in out
@@ -95,28 +113,29 @@ def test_the_estimator_floor_names_bad_input(capsys):
     assert "a fix every 0.5 s, 0.3 s late, weight 0.04" in capsys.readouterr().out
 
 
-def test_sparse_late_fixes_follow_the_filter_written_out():
-    """A fix every 0.5 s describing the noise 0.3 s before its arrival: between arrivals the estimate is
-    the last fix's posterior carried forward by the model, recomputed here grid point by grid point as
-    Phi_h^(k - s) x+_s from the same draws (matrix powers, not the module's stepwise propagation)."""
-    runs, tf, every, lag = 5, 12.0, 50, 30
-    ours = noise_floor.estimator_reach(5, 0.1, 0.01, runs=runs, tf=tf, seed=9, fix_period=0.5, latency=0.3,
+def test_sparse_late_fixes_follow_the_sensors_rule():
+    """A fix every 0.5 s, 0.3 s late, written out from the sensor's rule (docs/plant.md): sample m >= 1 is
+    the noise at m T (after m T / h_n draws) and is delivered at m T + L; at each grid point the estimate
+    is the newest delivered sample's posterior carried forward by the model, Phi_h^(k - m T / h_n) x+_m."""
+    runs, tf, T, L, h = 5, 12.0, 0.5, 0.3, 0.01
+    ours = noise_floor.estimator_reach(5, 0.1, 0.01, runs=runs, tf=tf, seed=9, fix_period=T, latency=L,
                                        fix_noise_density=0.04)
-    Phi_T, K = noise_floor.estimator_filter(5, 0.1, 0.01, 0.04, fix_period=0.5)
-    Phi_h, _ = noise_floor.estimator_filter(5, 0.1, 0.01, 0.04, fix_period=0.01)
+    Phi_T, K = noise_floor.estimator_filter(5, 0.1, 0.01, 0.04, fix_period=T)
+    Phi_h, _ = noise_floor.estimator_filter(5, 0.1, 0.01, 0.04, fix_period=h)
     H = np.array([1.0, 0.0, 0.0, 0.0, 1.0])
-    steps, a = 1200, np.exp(-0.01 / 0.5)
+    steps, a = 1200, np.exp(-h / 0.5)
     n = scipy.signal.lfilter([(1 - a) ** 2], [1.0, -2 * a, a * a],
                              np.random.default_rng(9).standard_normal((steps, runs)), axis=0)
-    band = 1.7 * np.exp(-0.1 * 0.01 * np.arange(steps)) + 0.3
+    band = 1.7 * np.exp(-0.1 * h * np.arange(steps + 1)) + 0.3
+    samples = int(tf / T)
     for j in range(runs):
-        post, s, worst = np.zeros(5), None, 0.0
-        for k in range(steps):
-            if k - lag >= every and (k - lag) % every == 0:
-                prior = Phi_T @ post
-                post, s = prior + K * (n[k - lag, j] - H @ prior), k - lag
-            est = np.zeros(5) if s is None else np.linalg.matrix_power(Phi_h, k - s) @ post
+        post = [np.zeros(5)]
+        for m in range(1, samples + 1):  # the posterior of each sample, in order
+            prior = Phi_T @ post[-1]
+            post.append(prior + K * (n[int(round(m * T / h)) - 1, j] - H @ prior))
+        worst = 0.0
+        for k in range(steps + 1):
+            m = int(np.floor((k * h - L) / T + 1e-9))  # the newest sample delivered by k h
+            est = np.linalg.matrix_power(Phi_h, k - int(round(m * T / h))) @ post[m] if m >= 1 else np.zeros(5)
             worst = max(worst, abs(est[0]) / band[k])
         assert ours[j] == pytest.approx(worst, rel=1e-9)
-    with pytest.raises(ValueError, match="fix_period = 0.505"):
-        noise_floor.estimator_reach(5, 0.1, 0.01, runs=2, tf=1.0, fix_period=0.505)

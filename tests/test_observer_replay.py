@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -30,9 +31,9 @@ def test_the_replay_reproduces_the_run_and_a_parameter_changes_it(run):
     assert result["in_loop"]["file"] == "slow.csv"
     assert result["in_loop"]["replay_minus_loop_max"] < 1e-12  # the same observer on the same inputs
     np.testing.assert_allclose(result["max"], result["in_loop"]["max"], rtol=0.2)  # every point vs every 10th
-    _, other, params = observer_replay.replay(run, overrides=["observer.accel_noise=[0.3, 0.3, 0.3, 0.3, 0.3, 0.3]",
-                                                              "plant.seed_noise=9"], inputs={"u": "controller.u"})
-    assert params == {"accel_noise": [0.3] * 6}  # only the replayed slave's overrides
+    _, other, params = observer_replay.replay(run, overrides=["observer.accel_noise=[0.3, 0.3, 0.3, 0.3, 0.3, 0.3]"],
+                                              inputs={"u": "controller.u"})
+    assert params == {"accel_noise": [0.3] * 6}  # the run's own overrides of other slaves are left out
     assert np.abs(other["x1_hat"][1500:, :3] - out["x1_hat"][1500:, :3]).max() > 1e-3
 
 
@@ -61,22 +62,76 @@ def test_what_cannot_be_replayed_is_named(run, tmp_path, capsys):
     (bad / "fast.csv.meta.json").write_text(json.dumps(meta))
     with pytest.raises(ReplayError, match="step = 0"):
         observer_replay.replay(bad, inputs={"u": "controller.u"})
+    u = {"u": "controller.u"}
+    for kwargs, text in [({"overrides": ["obsrver.latency=0.3"]}, "runs slave 'observer' only"),
+                         ({"inputs": {"u": "controller.u", "eta_mea": "plant.eta"}}, "no input 'eta_mea'"),
+                         ({"inputs": {"u": "plant.eta"}}, "size 8, its source plant.eta 6"),
+                         ({"inputs": u, "stop": -1.0}, "--stop -1.0"), ({"inputs": u, "stop": float("nan")}, "--stop nan"),
+                         ({"inputs": u, "stop": 100.0}, "the record ends at 3 s")]:
+        with pytest.raises(ReplayError, match=text):
+            observer_replay.replay(run, **kwargs)
+    time, out, _ = observer_replay.replay(run, inputs=u, stop=0.495)
+    with pytest.raises(ReplayError, match=r"x1_hat has 6 components, plant.eta\[3\] 1"):
+        observer_replay.compare(run, time, out, "x1_hat", "plant.eta[3]")
+    assert "in_loop" not in observer_replay.compare(run, time, out, "x1_hat", "plant.eta", after=0.491)  # no slow.csv point
     assert observer_replay.main([str(run)]) == 2
     assert "--input u=SLAVE.PORT" in capsys.readouterr().out
     assert observer_replay.main([str(run), "--input", "u=controller.u", "--after", "1", "--stop", "2"]) == 0
     out = capsys.readouterr().out
-    assert "x1_hat - plant.eta after 1 s" in out and "replay minus run at its points: 0" in out
+    assert "x1_hat - plant.eta after 1 s" in out and re.search(r"replay minus run at its points: 0\n", out)
+    assert observer_replay.main([str(run), "--input", "u=controller.u", "--after", "1", "--stop", "2",
+                                 "--set", "observer.latency=0.2"]) == 0
+    assert not re.search(r"replay minus run at its points: 0\n", capsys.readouterr().out)  # the check can fail
 
 
-def test_a_crafted_metadata_file_imports_nothing_of_its_own(run, tmp_path):
+def _crafted(run, where: Path, change) -> Path:
     meta = json.loads((run / "fast.csv.meta.json").read_text())
-    for target, text in (("replay_planted_module:Thing", "not part of an installed package"),
-                         ("os:path", "not part of an installed package")):
-        meta["slaves"]["observer"] = target
-        crafted = tmp_path / target.split(":")[0]
-        crafted.mkdir()
-        (crafted / "fast.csv").write_bytes((run / "fast.csv").read_bytes())
-        (crafted / "fast.csv.meta.json").write_text(json.dumps(meta))
-        (tmp_path / "replay_planted_module.py").write_text("raise SystemExit('imported')\n")
+    change(meta)
+    where.mkdir()
+    (where / "fast.csv").write_bytes((run / "fast.csv").read_bytes())
+    (where / "fast.csv.meta.json").write_text(json.dumps(meta))
+    return where
+
+
+def test_a_crafted_metadata_file_imports_nothing_of_its_own(run, tmp_path, monkeypatch):
+    """Only the kit's own modules, from the kit's own directories: a planted file of an installed package's
+    name first on the path, a module planted beside the kit's, a package's __main__ all run nothing."""
+    planted = tmp_path / "planted"
+    planted.mkdir()
+    marker = tmp_path / "RAN"
+    for name in ("yaml", "replay_planted_module", "study_extra"):
+        (planted / f"{name}.py").write_text(f"open({str(marker)!r}, 'w').write('ran')\n")
+    (planted / "controllers_planted").mkdir()
+    monkeypatch.syspath_prepend(str(planted))
+    for i, (target, text) in enumerate([("yaml:Thing", "not one of the kit's"),
+                                        ("replay_planted_module:Thing", "not one of the kit's"),
+                                        ("study_extra:Thing", "not one of the kit's"),
+                                        ("study.__main__:Thing", "not one of the kit's"),
+                                        ("controllers.planted_nowhere:Thing", "not a file of the kit's package"),
+                                        ("controllers.hydrodynamic_observer:axis_model", "not a Python slave class")]):
+        def change(meta, target=target):
+            meta["slaves"]["observer"] = target
+        crafted = _crafted(run, tmp_path / f"c{i}", change)
         with pytest.raises(ReplayError, match=text):
             observer_replay.replay(crafted, inputs={"u": "controller.u"})
+        assert not marker.exists(), target
+
+
+@pytest.mark.parametrize("change, text", [
+    (lambda m: m.update(slaves=["observer"]), r"slaves = \['observer'\]: expected dict"),
+    (lambda m: m.update(parameters=[1]), r"parameters = \[1\]: expected dict"),
+    (lambda m: m["parameters"].update(observer=[1, 2]), r"parameters.observer = \[1, 2\]"),
+    (lambda m: m.update(connections=[1]), "connection 1: expected"),
+    (lambda m: m.update(overrides="observer.latency=0.1"), "overrides = 'observer.latency=0.1': expected list"),
+    (lambda m: m.update(decimation=None), "decimation = None"),
+    (lambda m: m.update(step=float("inf")), "step = inf"),
+    (lambda m: m.update(step=True), "step = True"),
+    (lambda m: m.update(step=0.002), "row 3 is at t = 0.001 s, not on the step's grid"),
+    (lambda m: m.update(rows=5), "its metadata says rows = 5"),
+    (lambda m: m.update(exchange="jacobi"), "exchange = 'jacobi'"),
+    (lambda m: m.update(connections=m["connections"] + ["plant.eta -> observer.eta_meas (delay 3)"]), "has a delay"),
+])
+def test_crafted_metadata_values_are_named(run, tmp_path, change, text):
+    crafted = _crafted(run, tmp_path / "c", change)
+    with pytest.raises(ReplayError, match=text):
+        observer_replay.replay(crafted, inputs={"u": "controller.u"})
