@@ -47,6 +47,12 @@ Why this keeps the promise |eta - x_d| < b(t) (derivation):
    eps1 = 0.03 with delta = 0, the shipped setting of study/systems/noise_aware.toml (the fourth round
    of docs/realistic_loop.md: the margin delta = 0.1 had cost 9.8 % of the noise-free energy over
    60 s without being used). eps1 is the paper's parameter of (25); only its value differs.
+   The condition holds per axis, and yaw needs the most room: its observer error is the largest
+   (over 200 s rms 0.080-0.089 and largest 0.26-0.31 on tuning seeds 111 and 115, against 0.055-0.066
+   and 0.14-0.26 on x, y, z), because yaw's filter passes the noise's slow part at more than one to one
+   (docs/realistic_loop.md, fifth round). So the shipped system gives yaw eps1 = 0.005 (a vector
+   [0.03, 0.03, 0.03, 0.03, 0.03, 0.005]; > 0 as (25) needs): on tuning seeds 101-116 over 200 s 2 of
+   16 left the band against 3 of 16, at the same energy (+0.3 %).
 
 With the variant's shipped observer (:mod:`controllers.hydrodynamic_observer`, a Kalman observer on
 the vehicle's nominal model that re-processes late fixes itself) the pose is already the present one:
@@ -58,8 +64,10 @@ band; we report the share of seeds that keep it, with confidence intervals, rath
 a certainty. And the observer pose is a low-pass of x1m (its poles near -2.2 +- 0.9j): it
 removes the noise's 10 ms jumps, which is what cuts the energy, but not its 0.2 Hz content.
 
-Defaults: pose_source = "observer", noise_margin = 0, prediction = 0, i.e. the paper's law on the
-observer's pose. Both kernels of the paper's law run it unchanged (C or Python, ``backend``): the
+Defaults: pose_source = "observer", noise_margin = 0, prediction = 0 and the dead zone of step 4
+(eps1 = 0.03, yaw 0.005), i.e. the paper's law on the observer's pose with the variant's dead zone: the
+shipped system's setting, so that the controller FMU ``builtin:NoiseAwareRegionController`` is that
+controller as it stands. Both kernels of the paper's law run it unchanged (C or Python, ``backend``): the
 variant substitutes the pose in the input buffers and sets the internal band in the kernel.
 """
 from __future__ import annotations
@@ -71,13 +79,16 @@ from cosim.slave import Parameter
 from .region_controller import RegionTrackingController
 
 POSE_SOURCES = ("observer", "measurement")
+VARIANT_EPS1 = [0.03, 0.03, 0.03, 0.03, 0.03, 0.005]  # the variant's dead zone (module docstring, step 4)
 
 
 class NoiseAwareRegionController(RegionTrackingController):
     """The proposed controller (37) fed the observer's predicted pose, with a band tightened by the sensor's accuracy."""
 
     PARAMETERS = [
-        *RegionTrackingController.PARAMETERS,
+        *(p if p.name != "eps1" else Parameter("eps1", VARIANT_EPS1, 6, "m, rad", "dead zone eps1 of H_n (25); the variant's "
+                                                "0.03 (yaw 0.005), the paper's 0.1")
+          for p in RegionTrackingController.PARAMETERS),
         Parameter("pose_source", "observer", description="pose the law reads: 'observer' (x1_hat + prediction v_hat) "
                                                           "or 'measurement' (x1m, the paper's law)"),
         Parameter("noise_margin", 0.0, 6, "m, rad", "delta: the internal band is b(t) - delta (the sensor's accuracy "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.noise_aware_region_controller import NoiseAwareRegionController
+from controllers.noise_aware_region_controller import VARIANT_EPS1, NoiseAwareRegionController
 from controllers.region_controller import RegionTrackingController
 
 ETA = np.array([1.0, 1.0, -1.0, 0.7, 0.7, 0.7])
@@ -29,16 +29,21 @@ def two_points(ctl, inputs):
 def test_without_margin_or_prediction_it_is_the_paper_law_on_the_observer_pose(backend):
     variant, _ = two_points(NoiseAwareRegionController("v", backend=backend), INPUTS)
     fed = dict(INPUTS, eta_meas=INPUTS["x1_hat"])
-    paper, _ = two_points(RegionTrackingController("p", backend="python"), fed)
+    # the variant's own dead zone (its default) given to the paper's law: nothing else differs
+    paper, _ = two_points(RegionTrackingController("p", backend="python", eps1=VARIANT_EPS1), fed)
     assert np.allclose(variant, paper, rtol=1e-12, atol=1e-9)
-    measured, _ = two_points(NoiseAwareRegionController("m", backend=backend, pose_source="measurement"), INPUTS)
+    paper_default, _ = two_points(RegionTrackingController("d", backend="python"), fed)
+    assert not np.allclose(variant, paper_default, rtol=1e-6, atol=1e-6)  # the test can tell the dead zones apart
+    measured, _ = two_points(NoiseAwareRegionController("m", backend=backend, pose_source="measurement", eps1=0.1),
+                             INPUTS)
     paper_raw, _ = two_points(RegionTrackingController("q", backend="python"), INPUTS)
     assert np.allclose(measured, paper_raw, rtol=1e-12, atol=1e-9)
 
 
 def test_prediction_and_margin_are_the_paper_law_on_the_predicted_pose_and_the_internal_band():
     tau, delta = 0.4, 0.1
-    u, margin = two_points(NoiseAwareRegionController("v", backend="python", noise_margin=delta, prediction=tau), INPUTS)
+    u, margin = two_points(NoiseAwareRegionController("v", backend="python", noise_margin=delta, prediction=tau,
+                                                        eps1=0.1), INPUTS)
     v_hat = INPUTS["x2_hat"] + 2.5 * INPUTS["x1_hat"]
     pose = INPUTS["x1_hat"] + tau * v_hat
     fed = dict(INPUTS, eta_meas=pose, x2_hat=v_hat - 2.5 * pose)
@@ -67,7 +72,7 @@ def test_c_and_python_agree_with_margin_and_prediction():
 
 
 def test_metadata_keeps_the_promised_band_and_records_the_internal_one():
-    ctl = NoiseAwareRegionController("v", backend="python", noise_margin=0.1)
+    ctl = NoiseAwareRegionController("v", backend="python", noise_margin=0.1, eps1=0.1)
     ctl.setup(0.0)
     meta = ctl.metadata()
     assert meta["band"]["rho_inf"] == [0.3] * 6  # what the metrics judge the run by: the promise
