@@ -136,6 +136,23 @@ def axis_model(T: float, noise_std: float, noise_tau: float, accel_noise: float,
     return Phi, Qd, white_std ** 2, s_n * Pn
 
 
+def axis_linearisation(hyd, design_speed: float) -> tuple[list[float], list[float]]:
+    """Per axis, the vehicle linearised about rest, as :func:`axis_model` takes it: the damping per unit
+    mass k (1/s; translational: dD(v)v/dv at the water's ``design_speed``, m/s; angular: at rest) and the
+    restoring stiffness per unit inertia w^2 (1/s^2; roll, pitch: d g / d angle at 0, the metacentric moment
+    (z_g W - z_b B); the others none)."""
+    M = hyd.vehicle.M
+    speed = [design_speed] * 3 + [0.0] * 3
+    k = [(hyd.D_lin[i] + 2.0 * hyd.D_quad[i] * speed[i]) / M[i, i] for i in range(6)]
+    eps = 1e-6
+    stiff = [0.0] * 6
+    for i in (3, 4):
+        dq = np.zeros(6)
+        dq[i] = eps
+        stiff[i] = max((hyd.restoring(dq)[i] - hyd.restoring(-dq)[i]) / (2 * eps) / M[i, i], 0.0)
+    return k, stiff
+
+
 H_AXIS = np.array([1.0, 0.0, 0.0, 0.0, 1.0])  # the sensor reads p + n
 
 
@@ -220,18 +237,7 @@ class HydrodynamicObserver(PythonSlave):
         if self._hyd.vehicle.n_thrusters != self.ports["u"].size:
             raise ValueError(f"{self.name}: the vehicle file has {self._hyd.vehicle.n_thrusters} thrusters, input u has "
                              f"{self.ports['u'].size}")
-        hyd, M = self._hyd, self._hyd.vehicle.M
-        # per axis, linearised about rest: damping per unit mass (translational: dD(v)v/dv at the design speed of
-        # the water) and restoring stiffness per unit inertia (roll, pitch: d g / d angle at 0, i.e. the metacentric
-        # moment (z_g W - z_b B); yaw none)
-        speed = [p["design_speed"]] * 3 + [0.0] * 3
-        k = [(hyd.D_lin[i] + 2.0 * hyd.D_quad[i] * speed[i]) / M[i, i] for i in range(6)]
-        eps = 1e-6
-        stiff = [0.0] * 6
-        for i in (3, 4):
-            dq = np.zeros(6)
-            dq[i] = eps
-            stiff[i] = max((hyd.restoring(dq)[i] - hyd.restoring(-dq)[i]) / (2 * eps) / M[i, i], 0.0)
+        k, stiff = axis_linearisation(self._hyd, p["design_speed"])
         args = [(p["fix_period"], p["noise_std"][i], p["noise_tau"], p["accel_noise"][i], p["bias_walk"][i],
                  p["fix_noise_density"][i] / math.sqrt(p["fix_period"]), k[i], stiff[i], i < 3) for i in range(6)]
         models = [axis_model(*a) for a in args]

@@ -79,13 +79,11 @@ def noise_reach(runs: int = 4000, tf: float = 200.0, seed: int = 7, tau_n: float
     return np.concatenate(out)
 
 
-def estimator_filter(axis: int, accel_noise: float, bias_walk: float, fix_noise_density: float = 0.08,
-                     fix_period: float = 0.01, noise_std: float = 0.071, noise_tau: float = 0.5,
-                     design_speed: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
-    """(Phi, K) of the variant's observer on ``axis`` (0-5: x ... psi) at steady state, as
-    :class:`controllers.hydrodynamic_observer.HydrodynamicObserver` builds it from the project's RexROV
-    file: the per-fix transition Phi (5 x 5, states [p, v, c, n1, n]) and the Kalman gain K (5,)."""
-    from controllers.hydrodynamic_observer import axis_design, axis_model
+def _axis_args(axis: int, accel_noise: float, bias_walk: float, fix_noise_density: float, fix_period: float,
+               noise_std: float, noise_tau: float, design_speed: float) -> tuple:
+    """The arguments of :func:`controllers.hydrodynamic_observer.axis_model` for ``axis`` of the project's
+    RexROV file, linearised as the observer linearises it."""
+    from controllers.hydrodynamic_observer import axis_linearisation
     from controllers.vehicle import load_hydrodynamics
 
     if axis not in range(6):
@@ -93,20 +91,32 @@ def estimator_filter(axis: int, accel_noise: float, bias_walk: float, fix_noise_
     for name, value in (("accel_noise", accel_noise), ("bias_walk", bias_walk)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and 0.0 <= value <= 1e3):
             raise ValueError(f"estimator_filter: {name} = {value!r}: expected a finite intensity in [0, 1e3]")
-    hyd = load_hydrodynamics("", "truth", "nominal")
-    M = hyd.vehicle.M
-    speed = design_speed if axis < 3 else 0.0
-    k = (hyd.D_lin[axis] + 2.0 * hyd.D_quad[axis] * speed) / M[axis, axis]
-    stiff = 0.0
-    if axis in (3, 4):  # roll, pitch: the metacentric restoring moment per unit inertia, as the observer
-        dq = np.zeros(6)
-        dq[axis] = 1e-6
-        stiff = max((hyd.restoring(dq)[axis] - hyd.restoring(-dq)[axis]) / 2e-6 / M[axis, axis], 0.0)
-    args = (fix_period, noise_std, noise_tau, accel_noise, bias_walk, fix_noise_density / math.sqrt(fix_period),
-            k, stiff, axis < 3)
-    Phi = axis_model(*args)[0]
-    K, _ = axis_design(*args)
-    return Phi, K
+    k, stiff = axis_linearisation(load_hydrodynamics("", "truth", "nominal"), design_speed)
+    return (fix_period, noise_std, noise_tau, accel_noise, bias_walk, fix_noise_density / math.sqrt(fix_period),
+            k[axis], stiff[axis], axis < 3)
+
+
+def _observer_default(name: str, axis: int = 0):
+    """The variant observer's default of parameter ``name`` (for ``axis`` if it is a 6-vector)."""
+    from controllers.hydrodynamic_observer import HydrodynamicObserver
+
+    value = next(q.start for q in HydrodynamicObserver.PARAMETERS if q.name == name)
+    return value[axis] if isinstance(value, (list, tuple)) else value
+
+
+def estimator_filter(axis: int, accel_noise: float, bias_walk: float, fix_noise_density: float = 0.08,
+                     fix_period: float = 0.01, noise_std: float | None = None, noise_tau: float = 0.5,
+                     design_speed: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(Phi, K) of the variant's observer on ``axis`` (0-5: x ... psi) at steady state, as
+    :class:`controllers.hydrodynamic_observer.HydrodynamicObserver` builds it from the project's RexROV
+    file: the per-fix transition Phi (5 x 5, states [p, v, c, n1, n]) and the Kalman gain K (5,).
+    ``noise_std`` and ``design_speed`` default to the observer's."""
+    from controllers.hydrodynamic_observer import axis_design, axis_model
+
+    noise_std = _observer_default("noise_std", axis) if noise_std is None else noise_std
+    design_speed = _observer_default("design_speed") if design_speed is None else design_speed
+    args = _axis_args(axis, accel_noise, bias_walk, fix_noise_density, fix_period, noise_std, noise_tau, design_speed)
+    return axis_model(*args)[0], axis_design(*args)[0]
 
 
 def estimator_reach(axis: int, accel_noise: float, bias_walk: float, runs: int = 2000, tf: float = 200.0,
@@ -133,9 +143,12 @@ def estimator_reach(axis: int, accel_noise: float, bias_walk: float, runs: int =
     if every + lag > steps:
         raise ValueError(f"estimator_reach: tf = {tf!r} s ends before the first fix arrives (fix_period {fix_period} s "
                          f"+ latency {latency} s): the filter would never see the noise")
-    Phi, K = estimator_filter(axis, accel_noise, bias_walk, fix_noise_density, fix_period=fix_period, noise_tau=tau_n)
-    Phi_h = estimator_filter(axis, accel_noise, bias_walk, fix_noise_density, fix_period=h_n,
-                             noise_tau=tau_n)[0]  # the prediction over one grid step
+    from controllers.hydrodynamic_observer import axis_design, axis_model
+
+    args = _axis_args(axis, accel_noise, bias_walk, fix_noise_density, fix_period,
+                      _observer_default("noise_std", axis), tau_n, _observer_default("design_speed"))
+    Phi, K = axis_model(*args)[0], axis_design(*args)[0]
+    Phi_h = axis_model(h_n, *args[1:])[0]  # the prediction over one grid step (Phi does not depend on the weight)
     H = np.array([1.0, 0.0, 0.0, 0.0, 1.0])
     A = (np.eye(5) - np.outer(K, H)) @ Phi  # x+_m = A x+_(m-1) + K y_m
     rng = np.random.default_rng(seed)
@@ -150,16 +163,11 @@ def estimator_reach(axis: int, accel_noise: float, bias_walk: float, runs: int =
         past = np.zeros((lag + 1, n))  # the noise of the last lag + 1 grid points (after k draws at k), for late fixes
         now = np.zeros((n, 5))  # the estimate at the present grid point
         for k in range(steps + 1):  # grid point k: the noise after k draws (as the FMU, docs/plant.md)
-            if every == 1 and lag == 0:  # a fix at every grid point after t0: the filter's own recursion
-                if k:
-                    x = x @ A.T + y[:, None] * K
-                    now = x
-            else:
-                if k:
-                    now = now @ step_T
-                if k - lag >= every and (k - lag) % every == 0:  # the sample taken at (k - lag) h_n arrives
-                    x = x @ A.T + past[(k - lag) % (lag + 1)][:, None] * K
-                    now = x @ ahead
+            if k:
+                now = now @ step_T
+            if k - lag >= every and (k - lag) % every == 0:  # the sample taken at (k - lag) h_n arrives
+                x = x @ A.T + past[(k - lag) % (lag + 1)][:, None] * K
+                now = x @ ahead
             np.maximum(worst, np.abs(now[:, 0]) * inv_b[k], out=worst)
             if k < steps:
                 y1 = a * y1 + (1 - a) * rng.standard_normal(n)
@@ -190,17 +198,10 @@ def main(argv: list[str] | None = None) -> int:
                                    or args.sensing != "ideal"):
         p.error("--accel-noise, --bias-walk and --sensing need --estimator AXIS")
     if args.estimator is not None:
-        from controllers.hydrodynamic_observer import HydrodynamicObserver
-        defaults = {q.name: q.start for q in HydrodynamicObserver.PARAMETERS}
         axis = AXES.index(args.estimator)
-
-        def of_axis(value):  # a 6-vector parameter's default may be one number for all axes
-            return value[axis] if isinstance(value, (list, tuple)) else value
-
-        accel = of_axis(defaults["accel_noise"]) if args.accel_noise is None else args.accel_noise
-        walk = of_axis(defaults["bias_walk"]) if args.bias_walk is None else args.bias_walk
-        fixes = {"fix_period": defaults["fix_period"], "latency": defaults["latency"],
-                 "fix_noise_density": of_axis(defaults["fix_noise_density"])}
+        accel = _observer_default("accel_noise", axis) if args.accel_noise is None else args.accel_noise
+        walk = _observer_default("bias_walk", axis) if args.bias_walk is None else args.bias_walk
+        fixes = {name: _observer_default(name, axis) for name in ("fix_period", "latency", "fix_noise_density")}
         if args.sensing == "acoustic":
             from study.realistic import HYDRODYNAMIC_OBSERVER, SENSING_OBSERVER
             told = SENSING_OBSERVER[HYDRODYNAMIC_OBSERVER]["acoustic"]
@@ -213,9 +214,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{walk:g}; a fix every {fixes['fix_period']:g} s, {fixes['latency']:g} s late, weight "
               f"{fixes['fix_noise_density']:g}), a still vehicle under the paper's noise on that channel, {args.runs} "
               f"runs of {args.tf:g} s, against b(t) = 1.7 exp(-0.1 t) + 0.3:")
-        for share in SHARES:
-            print(f"  runs in which max |error(t)| / b(t) reaches {share:.1f}: {np.mean(worst >= share):.3f}")
-        print(f"  median over runs of max |error(t)| / b(t): {np.median(worst):.3f}")
+        _report(worst, "error(t)")
         return 0
     try:
         worst = noise_reach(args.runs, args.tf, args.seed)
@@ -223,10 +222,14 @@ def main(argv: list[str] | None = None) -> int:
         p.error(str(exc))
     print(f"the paper's sensor noise alone (std {stationary_std():.4f} per channel, 6 channels), {args.runs} runs "
           f"of {args.tf:g} s, against b(t) = 1.7 exp(-0.1 t) + 0.3:")
-    for share in SHARES:
-        print(f"  runs in which max |n(t)| / b(t) reaches {share:.1f}: {np.mean(worst >= share):.3f}")
-    print(f"  median over runs of max |n(t)| / b(t): {np.median(worst):.3f}")
+    _report(worst, "n(t)")
     return 0
+
+
+def _report(worst: np.ndarray, what: str) -> None:
+    for share in SHARES:
+        print(f"  runs in which max |{what}| / b(t) reaches {share:.1f}: {np.mean(worst >= share):.3f}")
+    print(f"  median over runs of max |{what}| / b(t): {np.median(worst):.3f}")
 
 
 if __name__ == "__main__":

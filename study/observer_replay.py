@@ -26,6 +26,7 @@ import argparse
 import importlib
 import importlib.util
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -50,7 +51,7 @@ def _require(meta: dict, key: str, kind, where: str, default=None):
 
 
 def _kit_module(module: str, slave: str) -> str:
-    """Why ``module`` may not be imported (None: it may): only a module of the kit's own packages, found in
+    """Why ``module`` may not be imported ("": it may): only a module of the kit's own packages, found in
     the directory that package was imported from (a file of the same name elsewhere on the path, a
     namespace package or a ``__main__`` runs nothing)."""
     parts = module.split(".")
@@ -126,17 +127,25 @@ def _sources(meta: dict, slave: str, inputs: dict[str, str], where: str) -> dict
     return found
 
 
+def read_run(run_dir) -> Recording:
+    """The records of a run directory (a :class:`study.metrics.Recording` is passed through, so that
+    :func:`replay` and :func:`compare` read the files once)."""
+    if isinstance(run_dir, Recording):
+        return run_dir
+    try:
+        return Recording.from_path(run_dir)
+    except MetricsError as exc:
+        raise ReplayError(str(exc)) from None
+
+
 def replay(run_dir, slave: str = "observer", overrides=(), inputs: dict[str, str] | None = None,
            stop: float | None = None) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
-    """Re-run ``slave`` of the run in ``run_dir`` on its recorded inputs, with the run's parameters and then
+    """Re-run ``slave`` of the run in ``run_dir`` (a directory, or its :func:`read_run`) on its recorded inputs, with the run's parameters and then
     ``overrides`` ("slave.var=VALUE"). Returns (time [s], {output: array (N, size)}, the parameters used).
     Its outputs are taken at every communication point after the inputs of that point are set, as the
     Gauss-Seidel master does for a slave whose feedthrough inputs come from slaves before it; ``stop`` (s)
     ends the replay early."""
-    try:
-        rec = Recording.from_path(run_dir)
-    except MetricsError as exc:
-        raise ReplayError(str(exc)) from None
+    rec = read_run(run_dir)
     table = rec.tables[0]  # the record with the most rows: every communication point if any is
     meta = table.meta
     where = f"{table.path}.meta.json"
@@ -229,7 +238,7 @@ def compare(run_dir, time: np.ndarray, out: dict[str, np.ndarray], output: str, 
     """The replayed ``output`` against the recorded ``reference`` (for example x1_hat against plant.eta), per
     component after ``after`` s: rms and largest abs of the difference; with the recorded in-loop output beside
     it where the run recorded it (at its own points)."""
-    rec = Recording.from_path(run_dir)
+    rec = read_run(run_dir)
     if output not in out:
         raise ReplayError(f"--compare {output}={reference}: the slave has no output {output!r} (its outputs: "
                           f"{', '.join(out)})")
@@ -289,10 +298,11 @@ def main(argv: list[str] | None = None) -> int:
         output, sep, reference = args.compare.partition("=")
         if not sep:
             raise ReplayError(f"--compare {args.compare!r}: expected OUTPUT=SIGNAL")
-        time, out, params = replay(args.run_dir, args.slave, args.overrides, inputs, args.stop)
-        result = compare(args.run_dir, time, out, output, reference, args.after, args.slave)
+        run = read_run(args.run_dir)
+        time, out, params = replay(run, args.slave, args.overrides, inputs, args.stop)
+        result = compare(run, time, out, output, reference, args.after, args.slave)
     except ReplayError as exc:
-        print(f"error: {exc}")
+        print(f"error: {exc}", file=sys.stderr)
         return 2
     fmt = lambda v: "[" + ", ".join(f"{x:.4f}" for x in v) + "]"  # noqa: E731
     print(f"{args.slave} replayed on {Path(args.run_dir)} ({len(time)} points to {time[-1]:g} s) with {params}")

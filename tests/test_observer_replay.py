@@ -75,7 +75,7 @@ def test_what_cannot_be_replayed_is_named(run, tmp_path, capsys):
         observer_replay.compare(run, time, out, "x1_hat", "plant.eta[3]")
     assert "in_loop" not in observer_replay.compare(run, time, out, "x1_hat", "plant.eta", after=0.491)  # no slow.csv point
     assert observer_replay.main([str(run)]) == 2
-    assert "--input u=SLAVE.PORT" in capsys.readouterr().out
+    assert "--input u=SLAVE.PORT" in capsys.readouterr().err
     assert observer_replay.main([str(run), "--input", "u=controller.u", "--after", "1", "--stop", "2"]) == 0
     out = capsys.readouterr().out
     assert "x1_hat - plant.eta after 1 s" in out and re.search(r"replay minus run at its points: 0\n", out)
