@@ -149,7 +149,10 @@ def test_errors_without_a_message_say_what_and_where(tmp_path):
 
 
 # -- Ctrl-C ------------------------------------------------------------------------------------
-READY = "import sys, cosim.cli; print('ready', flush=True); sys.exit(cosim.cli.main(sys.argv[1:]))"
+# "ready" is printed from inside cosim.cli.main (its _main, wrapped), so that a SIGINT sent at once lands in
+# uvcosim's code and not in this harness line before main's handler is up (a race seen once in CI)
+READY = ("import sys, cosim.cli as c; inner = c._main; "
+         "c._main = lambda a: (print('ready', flush=True), inner(a))[1]; sys.exit(c.main(sys.argv[1:]))")
 
 
 @pytest.mark.parametrize("delay", [0.0, 0.05, 0.2, 0.5, 1.0])
