@@ -172,6 +172,12 @@ class RunMonitor(KernelSlave):
         if self._startup_end <= self._start:
             self.startup_counts = dict.fromkeys(KINDS, 0)
 
+    def native_exchange(self) -> dict | None:
+        """The C kernel's checks for the master's native loop (:meth:`MonitorCKernel.native_exchange`);
+        None with the Python kernel."""
+        method = getattr(self._kernel, "native_exchange", None)
+        return method() if method is not None else None
+
     def end_startup(self) -> None:
         """Called by the kernels' ``advance`` once the next point is past the start-up transient."""
         self.startup_counts = self.counts
@@ -404,8 +410,10 @@ class MonitorCKernel:
         params = (ctypes.c_double * self.PARAMS)(*values)
         native_library.bind_kernel(self, slave, params, self.STATE, *functions)
         self._evaluate = self._c_evaluate
+        self._evaluate_address = ctypes.cast(functions[1], ctypes.c_void_p).value
         self._record_first = slave.record_first
-        self._unseen = (1 << len(KINDS)) - 1  # kinds not flagged yet
+        # kinds not flagged yet, in a cell the master's native loop reads and clears too (native_exchange)
+        self._unseen = np.array([(1 << len(KINDS)) - 1], dtype=np.int64)
 
     def initialize(self, t):
         self._c_initialize()
@@ -420,8 +428,9 @@ class MonitorCKernel:
 
     def evaluate(self, t):
         mask = self._evaluate(t)
-        if mask & self._unseen:  # a kind flagged for the first time: described in Python
-            self._unseen &= ~mask
+        unseen = self._unseen
+        if mask & unseen[0]:  # a kind flagged for the first time: described in Python
+            unseen[0] &= ~mask
             self._record_first(mask, t)
 
     def advance(self, t, h):
@@ -429,5 +438,38 @@ class MonitorCKernel:
         slave._steps += 1
         if slave.startup_counts is None and t + h >= slave._startup_end:  # the next point is past the start-up
             slave.end_startup()
-            self._unseen = (1 << len(KINDS)) - 1  # describe the first occurrence after the start-up too
+            self._unseen[0] = (1 << len(KINDS)) - 1  # describe the first occurrence after the start-up too
+
+    def native_exchange(self) -> dict:
+        """The checks as one operation of the master's native loop (uvcosim.cosim.algorithm.fixed_step,
+        "The native loop"): ``uvm_monitor_evaluate`` on the packed inputs, ``record_first`` called back
+        for a kind's first occurrence; no C step: the steps the loop ran are counted afterwards
+        (``advanced``), and the step that ends the start-up transient runs in Python (``python_steps``)."""
+        slave = self.slave
+        address = native_library.address
+
+        def python_steps(t0: float, h: float, n_steps: int) -> list[int]:
+            if slave.startup_counts is not None:
+                return []
+            end = slave._startup_end
+            k = max(0, int((end - t0) / h) - 2)  # then the exact test of advance, t_k + h >= end
+            while k > 0 and (t0 + (k - 1) * h) + h >= end:
+                k -= 1
+            while k < n_steps and not (t0 + k * h) + h >= end:
+                k += 1
+            return [k] if k < n_steps else []
+
+        def advanced(n: int) -> None:
+            slave._steps += n
+
+        def record_first(mask: int, t: float) -> None:
+            self._record_first(mask, t)
+
+        return {"outputs": {name: (view.ctypes.data, view.size, view.dtype == np.float64)
+                            for name, view in slave.out.items()},
+                "inputs": {name: ("copy", view.ctypes.data, view.size) for name, view in slave.inp.items()},
+                "evaluate": [((4, 0, self._evaluate_address, None, None, 0, None, 0, None,
+                               ctypes.addressof(self._params), address(self._state), address(self._in),
+                               address(self._out), address(self._unseen), record_first), "uvm_monitor_evaluate")],
+                "step": (0, None, None, None, None, None, None), "python_steps": python_steps, "advanced": advanced}
 

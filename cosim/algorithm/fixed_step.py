@@ -34,9 +34,27 @@ source's value of t_{k-N} (kept in a ring of N values); for k < N the target kee
 value. FMU slaves with feedthrough take inputs before a ``do_step`` only if they declare that
 they compute outputs from inputs set since the last ``do_step`` (``Slave.feedthrough_without_step``);
 :func:`exchange_problems` says which do not.
+
+The native loop
+---------------
+When every slave offers its exchange as C calls (``native_exchange()``: an FMU driven through the
+fastcall extension, :mod:`uvcosim.cosim.slaves.fastcall`, or a slave with a C kernel that says how, such
+as the run monitor), every connection copies float64 values without delay, and no hook watches the
+steps, the steps after t_0 run in C (``Loop`` of the fastcall extension): the plan below is turned
+once into a table of C operations (the get, set and copy of every transfer, the kernels' calls, in
+the same order as here), the recorders append their rows in C into their own row blocks
+(``native_observer``), other observers are called back from C. The point t_0 runs here in Python, and
+so does every step where Python must act: a slave's step that C does not make (``python_steps``:
+the run monitor's end of the start-up transient); C returns to Python for an FMI status above
+warning, an FMU asking to end the run, a Python callback that raises, or a signal, and the failure is
+reported with the same message as the Python loop's. The results are the Python loop's bit for
+bit (the same C calls with the same values; tests/test_native_loop.py). ``FixedStepAlgorithm.loop``
+and ``RunResult.loop`` say which loop ran and, for the Python loop, why;
+``UVCOSIM_NATIVE_LOOP=0`` (or ``native=False``) keeps the Python loop.
 """
 from __future__ import annotations
 
+import os
 import time
 from typing import Any, Sequence
 
@@ -48,10 +66,16 @@ from uvcosim.cosim.system.slave import SimulationEnded, SlaveError, input_buffer
 from uvcosim.cosim.system.structure import Connection, ConfigurationError, System
 from uvcosim.cosim.time import steps_between as steps_between  # re-exported
 
-__all__ = ["EXCHANGES", "FixedStepAlgorithm", "RunResult", "exchange_problems", "lagged_slaves", "steps_between"]
+__all__ = ["EXCHANGES", "NATIVE_LOOP", "FixedStepAlgorithm", "RunResult", "exchange_problems", "lagged_slaves", "steps_between"]
 
 #: The exchange orders (``[simulation] exchange``, ``uvcosim run --exchange``).
 EXCHANGES = ("gauss-seidel", "jacobi")
+
+#: ``FixedStepAlgorithm.loop`` of a run whose steps ran in C (module docstring, "The native loop").
+NATIVE_LOOP = "native"
+
+# the codes of the native loop's report (fmi_fastcall.c, LOOP_*)
+_DONE, _EVAL_STATUS, _STEP_STATUS, _STEP_ENDED, _EVAL_RAISED, _OBSERVER_RAISED, _SIGNAL = range(7)
 
 
 class _Failure(Exception):
@@ -124,7 +148,7 @@ class FixedStepAlgorithm:
 
     def __init__(self, system: System, step: float, start: float = 0.0, stop: float | None = None,
                  n_steps: int | None = None, observers: Sequence[Any] = (), hooks: Sequence[Any] = (),
-                 exchange: str = "gauss-seidel"):
+                 exchange: str = "gauss-seidel", native: bool | None = None):
         if n_steps is None:
             if stop is None:
                 raise ValueError("give stop (s) or n_steps")
@@ -146,6 +170,10 @@ class FixedStepAlgorithm:
         if problems:
             raise problems[0]
         self.exchange = exchange
+        #: None: the native loop where it can run (``UVCOSIM_NATIVE_LOOP=0``: never); False: never
+        self.native = native
+        #: which loop the last run took: "native", or "python: <why not native>"; None before a run
+        self.loop: str | None = None
         self._build_plan()
 
     def time(self, k: int) -> float:
@@ -242,8 +270,13 @@ class FixedStepAlgorithm:
                 self._set_up_slaves(set_up)
                 self._bind_plan()  # set up: the port arrays the direct copies use are final
                 self._start_hooks(announced, started_hooks)
-                loop = self._loop_timed if timed else self._loop
-                loop(n_steps, befores, afters, progress)
+                native, why = self._native_exchanges(befores, afters, timed)
+                self.loop = result.loop = NATIVE_LOOP if native else f"python: {why}"
+                if native:
+                    self._loop_native(native, n_steps, progress)
+                else:
+                    loop = self._loop_timed if timed else self._loop
+                    loop(n_steps, befores, afters, progress)
                 result.status = "completed"
                 if "ended" in progress:
                     name, t_end, ended = progress["ended"]
@@ -416,6 +449,194 @@ class FixedStepAlgorithm:
                 raise
             except Exception as e:
                 raise _Failure(None, t, e, f"observer {type(obs).__name__}") from e
+
+    # -- the native loop (module docstring) ----------------------------------------------------
+    def _native_exchanges(self, befores, afters, timed) -> tuple[dict | None, str]:
+        """({slave name: its native_exchange()}, "") where the native loop can run, else (None, why not)."""
+        if self.native is False or (self.native is None and os.environ.get("UVCOSIM_NATIVE_LOOP", "1") == "0"):
+            return None, "the native loop is switched off" + (
+                " (UVCOSIM_NATIVE_LOOP=0)" if self.native is None else "")
+        if befores or afters or timed:
+            return None, "a hook watches the steps"
+        if self._delayed:
+            return None, "a connection has a delay"
+        exchanges = {}
+        for slave in self.order:
+            method = getattr(slave, "native_exchange", None)
+            exchange = method() if method is not None else None
+            if exchange is None:
+                return None, f"slave '{slave.name}' ({type(slave).__name__}) has no native exchange"
+            exchanges[slave.name] = exchange
+        if not any("module" in e for e in exchanges.values()):
+            return None, "no slave brings the native loop's extension"
+        for c in self.system.connections:
+            out = exchanges[c.source.slave]["outputs"].get(c.source.port)
+            inp = exchanges[c.target.slave]["inputs"].get(c.target.port)
+            if out is None or inp is None or not out[2] or (inp[0] == "set" and not inp[-1]):
+                return None, f"connection {c} is not a float64 transfer"
+        return exchanges, ""
+
+    def _native_ops(self, exchanges: dict) -> tuple[tuple, list]:
+        """The evaluation of a point after t_0 as the C loop's operations (the plan of
+        :meth:`_build_plan`, in its order), and per operation (blamed slave index or -1, the slave
+        whose ``fail`` names the status, the function)."""
+        ops, info = [], []
+
+        def transfer(src, src_port, dst, dst_port, elem, blame):
+            address, size, _ = exchanges[src.name]["outputs"][src_port]
+            if elem is not None:
+                address, size = address + 8 * elem.start, 1
+            target = exchanges[dst.name]["inputs"][dst_port]
+            if target[0] == "copy":
+                ops.append((3, 0, None, None, None, 0, address, size, target[1], None, None, None, None, None, None))
+                info.append((blame, dst.name, "copy"))
+            else:
+                _, version, fn, instance, vr, n_vr, n_values, name, _ = target
+                ops.append((2, version, fn, instance, vr, n_vr, address, n_values,
+                            None, None, None, None, None, None, None))
+                info.append((blame, dst.name, name))
+
+        pre, post = self._plan_spec[1]
+        for i, slave in enumerate(self.order):
+            for t in pre[i]:
+                transfer(*t, i)
+            for op, name in exchanges[slave.name]["evaluate"]:
+                ops.append(op)
+                info.append((i, slave.name, name))
+        for t in post:
+            transfer(*t, -1)
+        return tuple(ops), info
+
+    def _native_observers(self, exchanges: dict) -> tuple[tuple, list, list]:
+        """The observers as the C loop calls them: a recorder's rows appended in C where every
+        column it reads is a float64 output of a native slave, else ``observe`` called back."""
+        specs, natives, keep = [], [], []
+        for obs in self.observers:
+            spec = obs.native_observer() if hasattr(obs, "native_observer") else None
+            copies = []
+            for slave, port, elem, column, n in (spec["readers"] if spec else ()):
+                out = exchanges.get(slave, {}).get("outputs", {}).get(port)
+                if out is None or not out[2]:
+                    spec = None
+                    break
+                start = 0 if elem is None else elem.start
+                copies.append((out[0] + 8 * start, column, n))
+            if spec is None:
+                specs.append((2, 1, None, 0, None, 0, obs.observe))
+                continue
+            table = np.array(copies, dtype=np.int64).reshape(-1, 3)
+            keep.append(table)
+            specs.append((1, spec["decimation"], spec["cursor"].ctypes.data, spec["width"],
+                          table.ctypes.data if len(copies) else None, len(copies), spec["full"]))
+            natives.append(spec)
+        return tuple(specs), natives, keep
+
+    def _loop_native(self, exchanges: dict, n_steps: int, progress: dict) -> None:
+        """The run of the module docstring's "The native loop": t_0 here, the steps in C, the
+        ``python_steps`` of the slaves here; failures as :meth:`_loop` reports them."""
+        t0, h = self.start, self.step
+        progress["k"] = 0
+        self._evaluate(0, t0)
+        progress["last"] = t0
+        if not n_steps:
+            return
+        module = next(e["module"] for e in exchanges.values() if "module" in e)
+        ops, op_info = self._native_ops(exchanges)
+        observers, natives, keep = self._native_observers(exchanges)
+        steps = tuple(exchanges[s.name]["step"] for s in self.order)
+        report = np.zeros(4, dtype=np.int64)
+        loop = module.Loop(t0, h, report.ctypes.data, ops, observers, steps)
+        self._native_keep = keep  # the copy tables: alive as long as the loop that points into them
+        advanced = [(i, e["advanced"]) for i, e in enumerate(exchanges[s.name] for s in self.order) if "advanced" in e]
+        python_steps = sorted({k for e in exchanges.values() if "python_steps" in e
+                               for k in e["python_steps"](t0, h, n_steps) if 0 <= k < n_steps})
+        k = 0
+        for stop in python_steps + [n_steps]:
+            if k < stop and self._run_native(loop, report, k, stop, op_info, natives, advanced, progress):
+                return
+            if stop == n_steps:
+                return
+            if self._python_step(stop, progress):
+                return
+            k = stop + 1
+
+    def _run_native(self, loop, report, k0: int, k1: int, op_info, natives, advanced, progress) -> bool:
+        """C steps k0 .. k1-1; True if a slave ended the simulation (the run stops there)."""
+        for spec in natives:
+            spec["begin"]()
+        raised: BaseException | None = None
+        try:
+            loop.run(k0, k1)
+        except BaseException as e:  # KeyboardInterrupt too: the report says where
+            raised = e
+        finally:
+            for spec in natives:
+                spec["end"]()
+        k, code, index, status = (int(x) for x in report)
+        h, t0 = self.step, self.start
+        t, t_next = t0 + k * h, t0 + (k + 1) * h
+        done = k - k0 + (1 if code in (_EVAL_STATUS, _EVAL_RAISED, _OBSERVER_RAISED, _SIGNAL) else 0)
+        for i, tell in advanced:  # the steps C ran without the slave's own do_step
+            tell(done + (1 if code in (_STEP_STATUS, _STEP_ENDED) and i < index else 0))
+        if code == _DONE:
+            if raised is not None:  # not from a step: the loop's own arguments
+                raise raised
+            progress["k"], progress["last"] = k1, t0 + k1 * h
+            return False
+        if code in (_STEP_STATUS, _STEP_ENDED):
+            progress["k"], progress["last"] = k, t
+            name = self.order[index].name
+            try:
+                self._native_exchange_of(name)["step_outcome"](status, t)
+                raise AssertionError(f"the native loop reported a doStep status {status} that is not a failure")
+            except SimulationEnded as e:
+                steppers = [s.do_step for s in self.order]
+                self._end_early(k, t, index, e, steppers, progress, (), None)
+                return True
+            except KeyboardInterrupt:
+                raise
+            except Exception as e:
+                raise _Failure(name, t, e) from e
+        if code == _SIGNAL:
+            progress["k"], progress["last"] = k + 1, t_next
+            raise raised
+        progress["k"], progress["last"] = k + 1, t
+        if isinstance(raised, KeyboardInterrupt):
+            raise raised
+        if code == _OBSERVER_RAISED:
+            raise _Failure(None, t_next, raised, f"observer {type(self.observers[index]).__name__}") from raised
+        blame, who, function = op_info[index]
+        if code == _EVAL_STATUS:
+            raised = self._native_exchange_of(who)["fail"](function, status)
+        if blame < 0:
+            raise _Failure(None, t_next, raised, "connection transfer") from raised
+        raise _Failure(self.order[blame].name, t_next, raised) from raised
+
+    def _native_exchange_of(self, name: str) -> dict:
+        return self.system.slaves[name].native_exchange()
+
+    def _python_step(self, k: int, progress: dict) -> bool:
+        """Step k and the point t_{k+1} in Python, as :meth:`_loop` makes them (no hooks: the native
+        loop runs without); True if a slave ended the simulation."""
+        h = self.step
+        t = self.start + k * h
+        steppers = [s.do_step for s in self.order]
+        i = 0
+        try:
+            for i, do_step in enumerate(steppers):
+                do_step(t, h)
+        except KeyboardInterrupt:
+            raise
+        except SimulationEnded as e:
+            self._end_early(k, t, i, e, steppers, progress, (), None)
+            return True
+        except Exception as e:
+            raise _Failure(self.order[i].name, t, e) from e
+        progress["k"] = k + 1
+        t_next = self.start + (k + 1) * h
+        self._evaluate(k + 1, t_next)
+        progress["last"] = t_next
+        return False
 
     def _delayed_in(self, k: int) -> None:
         """Delayed connections: each target gets the source's value of t_{k-N} (nothing for k < N)."""

@@ -32,6 +32,8 @@ class RunResult:
     #: the slave that asked to end the simulation (a completed run that stopped early), and when
     ended_by: str | None = None
     ended_at: float | None = None
+    #: which loop ran the steps: "native" (in C) or "python: <why not native>" (fixed_step, "The native loop")
+    loop: str | None = None
 
     @property
     def ok(self) -> bool:

@@ -72,7 +72,8 @@ class MemoryRecorder:
     def start(self, run: RunStart) -> None:
         self.check_memory(run.n_steps)
         self.run = run
-        self._buffer = np.full((self.rows_for(run.n_steps), 1 + len(self.columns)), np.nan)
+        # one row more than announced: the native loop asks for a new block only when one is full
+        self._buffer = np.full((self.rows_for(run.n_steps) + 1, 1 + len(self.columns)), np.nan)
         self._n = 0
         self._readers = None
 
@@ -98,6 +99,28 @@ class MemoryRecorder:
             value = get(port)
             row[column] = value if index is None else value[index]  # a slice: a size-1 array or a float
         self._n += 1
+
+    def native_observer(self) -> dict:
+        """The rows as the master's native loop appends them in C (as
+        :meth:`uvcosim.cosim.recording.recorder.Recorder.native_observer`): the same values in the same
+        columns as :meth:`observe`; ``full`` grows the block as :meth:`observe` does."""
+        self._cursor = np.zeros(3, dtype=np.int64)
+        readers = [(slave, port, None if index is None else slice(index, index + 1), 1 + i, 1)
+                   for i, (slave, port, index) in enumerate(self._sources)]
+        return {"decimation": self.decimation, "width": 1 + len(self.columns), "readers": readers,
+                "cursor": self._cursor, "begin": self._native_begin, "end": self._native_end,
+                "full": self._native_full}
+
+    def _native_begin(self) -> None:
+        self._cursor[:] = (self._buffer.ctypes.data, self._n, len(self._buffer))
+
+    def _native_end(self) -> None:
+        self._n = int(self._cursor[1])
+
+    def _native_full(self) -> None:
+        self._n = int(self._cursor[1])
+        self._buffer = np.vstack([self._buffer, np.full_like(self._buffer, np.nan)])
+        self._native_begin()
 
     def stop(self, result) -> None:
         """Nothing to write; the rows stay in :attr:`rows`."""

@@ -266,6 +266,32 @@ class Recorder:
         if self._n == self._chunk_rows:
             self.flush()
 
+    # -- the master's native loop (uvcosim.cosim.algorithm.fixed_step, "The native loop") ------------
+    def native_observer(self) -> dict:
+        """This recorder's rows as the native loop appends them in C: into the same row block
+        (``_buffer``), the same values in the same columns as :meth:`observe`; ``full`` is called
+        when the block is full (it writes the rows as :meth:`observe` would), ``begin`` and ``end``
+        around each stretch of C steps keep the row count in step with ``_n``. ``readers``: (slave,
+        port, element slice or None, first column, values) of each copy."""
+        self._cursor = np.zeros(3, dtype=np.int64)
+        readers = [(r.slave.name, r.port, r.element, r.first, r.last - r.first) for r in self._make_readers()]
+        return {"decimation": self.decimation, "width": self.width, "readers": readers,
+                "cursor": self._cursor, "begin": self._native_begin, "end": self._native_end,
+                "full": self._native_full}
+
+    def _native_begin(self) -> None:
+        if not (self._buffer.flags.c_contiguous and self._buffer.dtype == np.float64):
+            raise AssertionError("the row block must be C-contiguous float64")
+        self._cursor[:] = (self._buffer.ctypes.data, self._n, self._chunk_rows)
+
+    def _native_end(self) -> None:
+        self._n = int(self._cursor[1])
+
+    def _native_full(self) -> None:
+        self._n = int(self._cursor[1])
+        self.flush()
+        self._native_begin()
+
     def flush(self) -> None:
         """Stream: write the rows collected so far. Memory: set a full block aside (only when the
         run records more rows than announced in start) and start a new one."""

@@ -78,6 +78,11 @@ class FmuExchange:
         self._strings: list[tuple] = []
         getters, getter_args = [], []
         names = []
+        # what the native loop needs (native_exchange): output port -> (address, size, float64?), input
+        # port -> (set function, value references, count, values, function name, float64?), the get calls
+        native_out: dict[str, tuple] = {}
+        native_in: dict[str, tuple] = {}
+        native_get: list[tuple] = []
         for type_name, ports in by_type.items():
             vrs = [vr for fp in ports for vr in fp.vrs]
             n_values = sum(fp.port.size for fp in ports)
@@ -95,7 +100,10 @@ class FmuExchange:
                 view = buffer[offset:offset + fp.port.size]
                 view.flags.writeable = False  # get_output's callers must not modify it
                 self._out_view[fp.port.name] = view
+                native_out[fp.port.name] = (view.ctypes.data, fp.port.size, buffer.dtype == np.float64)
                 offset += fp.port.size
+            native_get.append((ctypes.cast(function, ctypes.c_void_p).value, ctypes.addressof(vr_array), len(vrs),
+                               buffer.ctypes.data, n_values, f"fmi{v}Get{type_name}"))
             getter_args.append((function, vr_array, buffer))
             getters.append(self._values_call(*getter_args[-1]))
             names.append(f"fmi{v}Get{type_name}")
@@ -123,11 +131,17 @@ class FmuExchange:
             #  (function, value references) to bind another, the array of the last call]
             self._in[fp.port.name] = [buf, self._values_call(function, vr_array, buf), f"fmi{v}Set{type_name}",
                                       None, None, (function, vr_array), None]
+            native_in[fp.port.name] = (ctypes.cast(function, ctypes.c_void_p).value, ctypes.addressof(vr_array),
+                                       len(fp.vrs), fp.port.size, f"fmi{v}Set{type_name}", buf.dtype == np.float64)
         self._step_name = f"fmi{v}DoStep"
         if v == 3:
             from fmpy.fmi3 import fmi3Boolean, fmi3Float64
             self._fmu3_flags = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
         self._do_step = self._step_call(functions[self._step_name])
+        flags = tuple(ctypes.addressof(f) for f in self._fmu3_flags) if v == 3 else (None,) * 4
+        self._native = None if self._fast is None or self._strings else {
+            "module": self._fast, "outputs": native_out, "inputs": native_in, "get": native_get,
+            "step": (v, ctypes.cast(functions[self._step_name], ctypes.c_void_p).value, self._component.value, *flags)}
         if v == 2:  # the hot path: this instance's own do_step(t, h), checking its status
             self.do_step = self._step_call(functions[self._step_name], on_error=self._step_failed)
 
@@ -183,6 +197,40 @@ class FmuExchange:
                 return on_error(status, t)
         return call
 
+    def native_exchange(self) -> dict | None:
+        """The exchange of this instance as C calls, for the master's native loop
+        (:mod:`uvcosim.cosim.algorithm.fixed_step`, "The native loop"), or None where there is none (no
+        fastcall extension, String outputs, not set up). The addresses stay valid until ``terminate``.
+
+        ``module``: the extension (its ``Loop``); ``outputs``: port -> (address, size, float64?);
+        ``inputs``: port -> ("set", FMI version, function, instance, value references, count, size,
+        function name, float64?);
+        ``evaluate``: the get calls of ``update_outputs`` as loop operations with their function names;
+        ``step``: (FMI version, doStep, instance, the FMI 3 flags' and last time's addresses);
+        ``fail(function, status)``: the exception the Python path raises for that status;
+        ``step_outcome(status, t)``: raises what ``do_step`` raises after that status (or the FMI 3
+        flag ``terminateSimulation``)."""
+        native = getattr(self, "_native", None)
+        if native is None or self._fmu is None:
+            return None
+        v = self.fmi_version
+        return {"module": native["module"], "outputs": native["outputs"],
+                "inputs": {port: ("set", v, entry[0], self._component.value, *entry[1:])
+                           for port, entry in native["inputs"].items()},
+                "evaluate": [((1, v, fn, self._component.value, vr, n_vr, values, n_values,
+                               None, None, None, None, None, None, None), name)
+                             for fn, vr, n_vr, values, n_values, name in native["get"]],
+                "step": native["step"], "fail": self._fail, "step_outcome": self._step_outcome}
+
+    def _step_outcome(self, status: int, t: float) -> None:
+        """What :meth:`do_step` does after its doStep returned ``status`` (the native loop's report)."""
+        if status > 1:
+            self._step_failed(status, t)
+        if self.fmi_version == 3 and self._fmu3_flags[1].value:
+            reached = float(self._fmu3_flags[3].value)
+            raise SimulationEnded(f"the FMU asked to end the simulation (fmi3DoStep terminateSimulation) at "
+                                  f"t = {reached:.9g} s" + (f"; FMU log: {self.log[-1]}" if self.log else ""), reached)
+
     def set_input(self, name: str, value: np.ndarray) -> None:
         entry = self._in[name]
         if value is entry[3]:  # the same source array as before (a connection): the FMU reads it directly
@@ -233,12 +281,8 @@ class FmuExchange:
 
     def do_step(self, t: float, h: float) -> None:
         status = self._do_step(t, h)
-        if status > 1:  # discard too: the step was not done as asked
-            self._step_failed(status, t)
-        if self.fmi_version == 3 and self._fmu3_flags[1].value:
-            reached = float(self._fmu3_flags[3].value)
-            raise SimulationEnded(f"the FMU asked to end the simulation (fmi3DoStep terminateSimulation) at "
-                                  f"t = {reached:.9g} s" + (f"; FMU log: {self.log[-1]}" if self.log else ""), reached)
+        if status > 1 or (self.fmi_version == 3 and self._fmu3_flags[1].value):  # discard too: not done as asked
+            self._step_outcome(status, t)
 
     def _step_failed(self, status: int, t: float) -> None:
         """doStep returned discard, error or fatal: the FMU's end of the simulation (FMI 2: discard
