@@ -470,6 +470,6 @@ class MonitorCKernel:
                 "inputs": {name: ("copy", view.ctypes.data, view.size) for name, view in slave.inp.items()},
                 "evaluate": [((4, 0, self._evaluate_address, None, None, 0, None, 0, None,
                                ctypes.addressof(self._params), address(self._state), address(self._in),
-                               address(self._out), address(self._unseen), record_first), "uvm_monitor_evaluate")],
+                               address(self._out), self._unseen.ctypes.data, record_first), "uvm_monitor_evaluate")],
                 "step": (0, None, None, None, None, None, None), "python_steps": python_steps, "advanced": advanced}
 
