@@ -5,7 +5,11 @@ communication step (1 ms), no recording, as fast as possible, measured in one ru
 machine, interleaved over several rounds:
 
 - ``ours``: ``uvcosim.cosim.algorithm.fixed_step.FixedStepAlgorithm`` on the system file (Gauss-Seidel, what
-  ``uvcosim run`` does without its recorders);
+  ``uvcosim run`` does without its recorders): the native loop (its steps in C, issue 29.2);
+- ``ours, Python loop``: the same with the native loop switched off (``native=False``): the generic
+  Python loop over the same FMUs;
+- ``Python-slave loop``: ``builtin:proposed``, the same loop with the Python slaves and their C kernels
+  (what the campaigns ran before issue 29);
 - ``libcosim``: the system exported with ``uvcosim export --format osp``, loaded by libcosimpy
   (``CosimExecution.from_osp_config_file``) in a subprocess, timed around ``execution.step(N)``
   only (loading and initialisation excluded), no observer;
@@ -19,8 +23,9 @@ machine, interleaved over several rounds:
   the FMUs themselves cost: the least ANY master can take; ours and libcosim's time above it is
   each master's own overhead.
 
-Prints wall time per communication step (median over rounds, fastest..slowest) and the ratio
-ours / libcosim; asserts nothing about speed. Usage::
+Prints wall and CPU time per communication step (median over rounds, fastest..slowest), each
+figure's ratio to the C floor and to libcosim measured in the same run, and the load average;
+asserts nothing about speed. Usage::
 
     python benchmarks/bench_fmu_loop.py [--steps 5000] [--rounds 5]
 """
@@ -28,6 +33,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import platform
 import statistics
 import subprocess
@@ -50,8 +57,9 @@ from uvcosim.cosim.realtime.timing_report import TimingMonitor  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import fmu_loop_floor  # noqa: E402
 
-TARGET_RATIO = 0.5     # issue 15 point 6: our master at most half of libcosim's time per step
-TARGET_LOOP_US = 15.0  # ... and the whole proposed loop at most 15 us per 1 ms step
+TARGET_RATIO = 0.2     # issue 29 point 2: our master at most 0.2 of libcosim's time per step (issue 15: 0.5)
+TARGET_FLOOR = 1.3     # ... and at most 1.3 times the C floor (wall and CPU)
+TARGET_LOOP_US = 15.0  # issue 15 point 6: the whole proposed loop at most 15 us per 1 ms step
 
 LIBCOSIM = r"""
 import json, sys, time
@@ -78,15 +86,17 @@ current_enabled = true
 """
 
 
-def ours(path: Path, steps: int) -> float:
+def ours(path: Path, steps: int, native: bool | None = None, expect: str | None = "native") -> float:
     loaded = load_system(path, stop_time=steps * 0.001).prepare()  # FMUs extracted and instantiated: not timed
     s = loaded.settings
-    algorithm = FixedStepAlgorithm(loaded.system, s.step, s.start, n_steps=s.n_steps)
+    algorithm = FixedStepAlgorithm(loaded.system, s.step, s.start, n_steps=s.n_steps, native=native)
     t0, c0 = time.perf_counter_ns(), time.process_time_ns()
     result = algorithm.run()
     elapsed, cpu = time.perf_counter_ns() - t0, time.process_time_ns() - c0
     if not result.ok:
         raise SystemExit(f"bench_fmu_loop: our run failed: {result.message}")
+    if expect is not None and result.loop != expect:
+        raise SystemExit(f"bench_fmu_loop: {path.name} ran the loop {result.loop!r}, expected {expect!r}")
     return elapsed / s.n_steps, cpu / s.n_steps  # the steps, the final point and terminating the FMUs
 
 
@@ -140,8 +150,14 @@ def libcosim(osp: Path, steps: int) -> float:
 
 
 def summary(values_ns: list[float]) -> str:
+    if any(math.isnan(v) for v in values_ns):
+        return "n/a (CPU only)"
     us = sorted(v / 1e3 for v in values_ns)
     return f"{statistics.median(us):7.1f} us ({us[0]:.1f}..{us[-1]:.1f})"
+
+
+def ratio_text(a: float, b: float) -> str:
+    return "  n/a" if math.isnan(a) or math.isnan(b) else f"{a / b:5.2f}"
 
 
 def median_of(pairs, which: int) -> float:
@@ -157,6 +173,7 @@ def main() -> None:
         tmp = Path(tmp)
         loop = Path(system_path("builtin:proposed-fmu"))
         digital = Path(system_path("builtin:proposed-digital-fmu"))
+        python_slaves = Path(system_path("builtin:proposed"))
         plant = tmp / "plant.toml"
         plant.write_text(PLANT_ONLY)
         osp = {}
@@ -164,47 +181,70 @@ def main() -> None:
             loaded = load_system(path)
             osp[name] = write_osp(loaded, tmp / f"{name}_osp")
             loaded.system.terminate_slaves()
-        times = {k: [] for k in ("loop ours", "loop libcosim", "loop FMU calls only", "digital ours", "digital libcosim",
-                                 "plant ours", "plant libcosim")}
+        times = {k: [] for k in ("loop ours", "loop ours, Python loop", "loop libcosim", "loop FMU calls only",
+                                 "loop Python-slave loop", "digital ours", "digital libcosim", "plant ours",
+                                 "plant libcosim")}
         driver = fmu_loop_floor.compile_driver(tmp)
         plans = {}
         for name, path in (("loop", loop), ("digital", digital), ("plant", plant)):
             (tmp / f"{name}_plan").mkdir()
             plans[name] = fmu_loop_floor.write_plan(path, args.steps, tmp / f"{name}_plan")
         floor = {name: [] for name in plans}
+        load0 = os.getloadavg()[0]
         for _ in range(args.rounds):
             for name, plan in plans.items():
-                floor[name].append(fmu_loop_floor.run_c(driver, plan)[0])
+                floor[name].append((math.nan, fmu_loop_floor.run_c(driver, plan)[0]))  # the driver times CPU only
             times["loop ours"].append(ours(loop, args.steps))
+            times["loop ours, Python loop"].append(ours(loop, args.steps, native=False, expect=None))
             times["loop libcosim"].append(libcosim(osp["loop"], args.steps))
             times["loop FMU calls only"].append(fmu_calls_only(loop, args.steps))
+            times["loop Python-slave loop"].append(ours(python_slaves, args.steps, expect=None))
             times["digital ours"].append(ours(digital, args.steps))
             times["digital libcosim"].append(libcosim(osp["digital"], args.steps))
             times["plant ours"].append(ours(plant, args.steps))
             times["plant libcosim"].append(libcosim(osp["plant"], args.steps))
         split = ours_split(loop, args.steps)
-    print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-          f"{args.rounds} rounds of {args.steps} steps at h = 1 ms, no recording, interleaved")
+    load1 = os.getloadavg()[0]
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average {load0:.1f} "
+          f"before, {load1:.1f} after; Python {platform.python_version()}, {args.rounds} rounds of {args.steps} steps "
+          f"at h = 1 ms, no recording, interleaved, all figures from this one run")
     print("per communication step, median over rounds (fastest..slowest); CPU = the process's CPU time "
-          "(all its threads), which a busy machine does not inflate:")
-    print(f"  {'':<22} {'wall':>28} {'CPU':>28}")
-    for k, v in times.items():
-        print(f"  {k:<22} {summary([p[0] for p in v]):>28} {summary([p[1] for p in v]):>28}")
+          "(all its threads), which a busy machine does not inflate; ratios: medians to the same system's C floor "
+          "and to libcosim's:")
+    print(f"  {'':<24} {'wall':>26} {'CPU':>26}   {'/ floor wall, CPU':>18}   {'/ libcosim wall, CPU':>20}")
+    for name, values in floor.items():
+        times[f"{name} C floor"] = values
+    order = ["loop C floor", "loop ours", "loop ours, Python loop", "loop FMU calls only", "loop Python-slave loop",
+             "loop libcosim", "digital C floor", "digital ours", "digital libcosim", "plant C floor", "plant ours",
+             "plant libcosim"]
+    for k in order:
+        v = times[k]
+        what = k.split()[0]
+        base = [median_of(times[f"{what} C floor"], i) for i in (0, 1)]
+        lib = [median_of(times[f"{what} libcosim"], i) for i in (0, 1)]
+        mine = [median_of(v, i) for i in (0, 1)]
+        print(f"  {k:<24} {summary([p[0] for p in v]):>26} {summary([p[1] for p in v]):>26}   "
+              f"   {ratio_text(mine[0], base[0])}, {ratio_text(mine[1], base[1])}     {ratio_text(mine[0], lib[0])}, "
+              f"{ratio_text(mine[1], lib[1])}")
     for what in ("loop", "digital", "plant"):
         for which, label in ((0, "wall"), (1, "CPU")):
-            ratio = median_of(times[f"{what} ours"], which) / median_of(times[f"{what} libcosim"], which)
+            mine = median_of(times[f"{what} ours"], which)
+            ratio = mine / median_of(times[f"{what} libcosim"], which)
+            to_floor = mine / median_of(times[f"{what} C floor"], which)
+            floor_text = ("ours / C floor: n/a (the C driver times CPU only)" if math.isnan(to_floor) else
+                          f"ours / C floor = {to_floor:.2f} (target <= {TARGET_FLOOR}: "
+                          f"{'met' if to_floor <= TARGET_FLOOR else 'missed'})")
             print(f"  {what}, {label}: ours / libcosim = {ratio:.2f} (target <= {TARGET_RATIO}: "
-                  f"{'met' if ratio <= TARGET_RATIO else 'missed'})")
-    for what, values in floor.items():
-        base = statistics.median(values) / 1e3
-        ours_us, lib_us = median_of(times[f"{what} ours"], 1) / 1e3, median_of(times[f"{what} libcosim"], 1) / 1e3
-        print(f"  {what}: the FMUs alone in a C loop (the least any master takes) {base:.1f} us CPU per step; above it "
-              f"ours {ours_us - base:+.1f} us, libcosim {lib_us - base:+.1f} us; half of libcosim ({lib_us / 2:.1f} us) "
-              f"{'is' if lib_us / 2 >= base else 'is NOT'} above this floor")
+                  f"{'met' if ratio <= TARGET_RATIO else 'missed'}); {floor_text}")
+        base, lib = median_of(times[f"{what} C floor"], 1), median_of(times[f"{what} libcosim"], 1)
+        print(f"  {what}: libcosim's time x {TARGET_RATIO} = {TARGET_RATIO * lib / 1e3:.1f} us CPU, "
+              f"{'above' if TARGET_RATIO * lib >= base else 'BELOW'} the C floor of {base / 1e3:.1f} us (no master "
+              f"can take less than the floor)")
     loop_us = median_of(times["loop ours"], 1) / 1e3
     print(f"  whole proposed loop in our master: {loop_us:.1f} us CPU per step (target <= {TARGET_LOOP_US} us: "
           f"{'met' if loop_us <= TARGET_LOOP_US else 'missed'})")
-    print("our master with the timing monitor, p50 per step (us): " + json.dumps({k: round(v, 2) for k, v in split.items()}))
+    print("our master with the timing monitor (the Python loop: a hook watches the steps), p50 per step (us): "
+          + json.dumps({k: round(v, 2) for k, v in split.items()}))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,122 @@
+"""The native loop (issue 29.2; uvcosim.cosim.algorithm.fixed_step, "The native loop"): the steps of an
+all-FMU system run in C, with the Python loop's results bit for bit, its failure messages, and the
+choice said in the run's result and metadata.
+
+Real FMUs built from C (the shipped loops), real record files; each run is compared with the same
+system run by the Python loop (``native=False`` / ``UVCOSIM_NATIVE_LOOP=0``).
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from uvcosim.cosim.algorithm.fixed_step import NATIVE_LOOP, FixedStepAlgorithm
+from uvcosim.cosim.formats.system_file import load_system
+from uvcosim.cosim.recording.memory import MemoryRecorder
+from uvcosim.cosim.slaves import fastcall
+from uvcosim.cosim.system.registry import system_path
+
+pytestmark = pytest.mark.skipif(fastcall.module() is None, reason="no C compiler or Python headers: no fastcall")
+
+NOISE = {"plant.noise_enabled": True, "plant.seed_noise": 5}
+
+
+def run(system: str, native, stop_time=1.0, overrides=NOISE, observers=(), exchange=None, step=None):
+    loaded = load_system(system_path(system), stop_time=stop_time, overrides=overrides, step=step,
+                         exchange=exchange).prepare()
+    s = loaded.settings
+    rec = MemoryRecorder(loaded.system)  # every output and input of every slave, every point
+    algorithm = FixedStepAlgorithm(loaded.system, s.step, s.start, n_steps=s.n_steps, exchange=s.exchange,
+                                   observers=[rec, *observers], native=native)
+    return algorithm.run(), rec
+
+
+@pytest.mark.parametrize("system", ["builtin:proposed-fmu", "builtin:backstepping-fmu", "builtin:conventional-fmu",
+                                    "builtin:proposed-digital-fmu"])
+def test_the_four_fmu_loops_give_the_python_loops_records_bit_for_bit(system):
+    python, rows_python = run(system, False)
+    native, rows_native = run(system, None)
+    assert python.ok and native.ok, (python.message, native.message)
+    assert native.loop == NATIVE_LOOP
+    assert python.loop.startswith("python: the native loop is switched off")
+    assert rows_native.rows.shape == rows_python.rows.shape == (1001, 1 + len(rows_python.columns))
+    assert np.array_equal(rows_native.rows, rows_python.rows)  # bit for bit, every column, every point
+    assert (native.steps_completed, native.last_time) == (python.steps_completed, python.last_time)
+
+
+def test_jacobi_gives_the_python_loops_records_bit_for_bit():
+    python, a = run("builtin:proposed-fmu", False, 0.3, exchange="jacobi")
+    native, b = run("builtin:proposed-fmu", None, 0.3, exchange="jacobi")
+    assert python.ok and native.ok and native.loop == NATIVE_LOOP
+    assert np.array_equal(a.rows, b.rows)
+
+
+def test_the_monitored_loop_records_files_and_monitor_metadata_as_the_python_loop(tmp_path, monkeypatch):
+    """The campaigns' system (run monitor with its C kernel, two record blocks, NPY files): the files,
+    the monitor's counts and first occurrences (the start-up transient ends at 1 s, inside the run:
+    that step runs in Python) are the Python loop's."""
+    from uvcosim.cosim.cli.run import run_system_file
+    from uvcosim.study.fmu_twins import fmu_loop_for
+    system = fmu_loop_for("proposed")
+    outputs = {}
+    for flag in ("0", "1"):
+        monkeypatch.setenv("UVCOSIM_NATIVE_LOOP", flag)
+        out = tmp_path / flag
+        with pytest.warns(Warning):  # the monitor's thrust warnings
+            result = run_system_file(system, out, overrides={**NOISE, "plant.seed_current": 3}, stop_time=1.5,
+                                     record_format="npy")
+        assert result.ok, result.message
+        outputs[flag] = out
+    for name in ("fast.npy", "slow.npy"):
+        assert np.array_equal(np.load(outputs["0"] / name), np.load(outputs["1"] / name))
+    meta = {flag: json.loads((outputs[flag] / "fast.npy.meta.json").read_text()) for flag in outputs}
+    assert meta["1"]["loop"] == NATIVE_LOOP
+    assert meta["0"]["loop"] == "python: the native loop is switched off (UVCOSIM_NATIVE_LOOP=0)"
+    assert meta["0"]["fmus"]["monitor"] == meta["1"]["fmus"]["monitor"]
+    assert meta["1"]["fmus"]["monitor"]["points"] == 1501
+    assert np.load(outputs["1"] / "fast.npy").shape[0] == 1501
+
+
+@pytest.mark.filterwarnings("ignore::Warning")
+def test_a_system_with_a_python_slave_runs_the_python_loop_and_says_why():
+    result, _ = run("builtin:proposed", None, 0.05)
+    assert result.ok
+    assert result.loop.startswith("python: slave '") and "has no native exchange" in result.loop
+
+
+def test_a_failing_dostep_is_reported_as_by_the_python_loop():
+    """The plant refuses a step that needs too many RK4 sub-steps: the same slave, time and message."""
+    kwargs = {"stop_time": 40.0, "step": 20.0, "overrides": {"plant.solver_step": 1e-6}}
+    python, _ = run("builtin:proposed-fmu", False, **kwargs)
+    native, _ = run("builtin:proposed-fmu", None, **kwargs)
+    assert native.loop == NATIVE_LOOP
+    assert native.status == python.status == "failed"
+    assert native.failed_slave == python.failed_slave == "plant"
+    assert native.message == python.message and "fmi2DoStep returned error" in native.message
+    assert (native.steps_completed, native.last_time, native.failure_time) == \
+        (python.steps_completed, python.last_time, python.failure_time) == (0, 0.0, 0.0)
+
+
+class Raises:
+    """An observer (called back from C) that raises ``exc`` at point ``at``."""
+
+    def __init__(self, at: int, exc: BaseException):
+        self.at, self.exc = at, exc
+
+    def observe(self, k, t):
+        if k == self.at:
+            raise self.exc
+
+
+@pytest.mark.parametrize("exc", [ValueError("bad row"), KeyboardInterrupt()])
+def test_an_observer_that_raises_stops_the_run_where_the_python_loop_stops(exc):
+    python, a = run("builtin:proposed-fmu", False, 0.2, observers=[Raises(57, exc)])
+    native, b = run("builtin:proposed-fmu", None, 0.2, observers=[Raises(57, exc)])
+    assert native.loop == NATIVE_LOOP
+    assert native.status == python.status == ("interrupted" if isinstance(exc, KeyboardInterrupt) else "failed")
+    assert native.message == python.message
+    assert (native.steps_completed, native.last_time, native.failure_time) == \
+        (python.steps_completed, python.last_time, python.failure_time)
+    assert np.array_equal(a.rows, b.rows) and len(a.rows) == 58  # the recorder observed point 57 before
