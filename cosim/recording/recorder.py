@@ -465,7 +465,7 @@ class Recorder:
             meta["last_time"] = result.last_time
             meta["steps_completed"] = result.steps_completed
             meta["wall_seconds"] = result.wall_seconds
-            meta["loop"] = result.loop  # which loop ran the steps (fixed_step, "The native loop")
+            meta["loop"] = getattr(result, "loop", None)  # which loop ran the steps (fixed_step, "The native loop")
             if getattr(result, "ended_by", None) is not None:  # a slave asked to end the simulation
                 meta["ended_by"], meta["ended_at"] = result.ended_by, result.ended_at
         meta.update(versions_and_fmus(self.system))
