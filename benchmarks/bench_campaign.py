@@ -61,12 +61,13 @@ def main() -> None:
 
     campaign_run.run_case(tasks[cases[0].key])  # warm-up: imports, FMU load, native kernels built
     t0 = time.perf_counter()
-    walls = [campaign_run.run_case(tasks[c.key])["wall_s"] for c in cases]
+    replies = [campaign_run.run_case(tasks[c.key]) for c in cases]
+    walls, cpus = [r["wall_s"] for r in replies], [r["cpu_s"] for r in replies]
     direct = time.perf_counter() - t0
     per_case = direct / len(cases)
     print(f"{len(cases)} cases of the proposed loop, {args.stop_time:g} s at h = 1 ms, noise on")
     print(f"direct      {direct:7.2f} s  ({per_case:.3f} s per case; run_case's own wall "
-          f"{min(walls):.3f}..{max(walls):.3f} s)")
+          f"{min(walls):.3f}..{max(walls):.3f} s, CPU {sum(cpus) / len(cpus):.3f} s per case)")
 
     executors = ["local:1"]
     if args.dask:
@@ -91,10 +92,13 @@ def main() -> None:
         print(f"{'':<10}  steady state: {steady:+.3f} s per case = {100 * steady / per_case:+.1f} % "
               f"(target <= 2 %): cases 2..N, against their direct run time")
         dispatch = (span - sum(e["wall_s"] for e in log[1:])) / (len(cases) - 1)
-        slower = sum(e["wall_s"] for e in log) / sum(walls) - 1
+        slower = sum(e["wall_s"] for e in log[1:]) / sum(walls[1:]) - 1  # the worker's first case has its imports
         print(f"{'':<10}  of which dispatch {dispatch:+.3f} s per case = {100 * dispatch / per_case:+.1f} % "
-              f"(completion to completion minus the case's own time on the worker); the case itself ran "
+              f"(completion to completion minus the case's own time on the worker); cases 2..N ran "
               f"{100 * slower:+.1f} % slower on the worker than in this process")
+        cpu_slower = sum(e["cpu_s"] for e in log[1:]) / sum(cpus[1:]) - 1
+        print(f"{'':<10}  CPU: cases 2..N took {100 * cpu_slower:+.1f} % more CPU (the worker process's, all its "
+              f"threads) than in this process; load average {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

@@ -53,14 +53,14 @@ BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 # ----------------------------------------------------------------------------- the worker side
 
 def run_case(task: dict) -> dict:
-    """Run one case with the master and return ``{"status", "error", "metrics", "wall_s", "host", "pid"}``.
+    """Run one case with the master and return ``{"status", "error", "metrics", "wall_s", "cpu_s", "host", "pid"}``.
 
     ``task``: ``system`` (file path), ``overrides`` ({slave.parameter: value}), ``stop_time``,
     ``step`` (None: the file's), ``records_dir`` (keep the records there; None: a temporary
     directory, removed). Never raises for a failing case: the failure is the result.
     """
     import socket
-    t0 = time.monotonic()
+    t0, c0 = time.monotonic(), time.process_time()
     keep = task.get("records_dir")
     out = Path(keep) if keep else Path(tempfile.mkdtemp(prefix="uvcosim-case-"))
     reply: dict[str, Any] = {"status": "failed", "error": None, "metrics": None,
@@ -85,6 +85,7 @@ def run_case(task: dict) -> dict:
         if not keep:
             shutil.rmtree(out, ignore_errors=True)
     reply["wall_s"] = time.monotonic() - t0
+    reply["cpu_s"] = time.process_time() - c0  # the worker process's CPU (all its threads) over the case
     return reply
 
 
@@ -139,6 +140,16 @@ class LocalExecutor:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
 
+#: What a LocalCluster's workers run with (issue 29.3: the Dask executor's per-case overhead at most 2 %).
+#: Dask's profiler samples the thread that runs the task every 10 ms by default, walking its Python stack
+#: with the GIL held (measured: a case ran 30-80 % slower on such a worker than on the local pool's);
+#: the event loop's tick (20 ms) and memory monitor (100 ms) wake a second thread that needs the GIL
+#: as often. A campaign's worker runs one long task at a time: none of them is needed at that rate.
+#: A running scheduler's workers (``dask:tcp://...``) keep their own configuration.
+DASK_WORKER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                      "distributed.worker.memory.monitor-interval": "1s"}
+
+
 class DaskExecutor:
     """Dask: ``dask`` / ``dask:N`` start a LocalCluster of N single-threaded worker processes;
     ``dask:tcp://HOST:PORT`` connects to a running scheduler (its workers need this project
@@ -151,8 +162,10 @@ class DaskExecutor:
             raise SystemExit('uvcosim campaign: --executor dask needs the dask extra: pip install ".[dask]"') from None
         self.cluster = None
         if address is None:
-            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None)
+            import dask
+            with dask.config.set(DASK_WORKER_CONFIG):  # the workers' processes take the config of their start
+                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                            dashboard_address=None)
             self.client = Client(self.cluster)
             self.name = f"dask:LocalCluster({workers})"
         else:
@@ -456,6 +469,7 @@ def _run_campaign(campaign, out: Path, executor_spec, resume, limit, stop_time, 
                     reply = {"status": "failed", "error": f"executor: {type(exc).__name__}: {exc}", "metrics": None}
                 _append_jsonl(out / LOG, {"key": case.key, "index": case.index, "attempt": attempt,
                                           "status": reply["status"], "wall_s": reply.get("wall_s"),
+                                          "cpu_s": reply.get("cpu_s"),
                                           "turnaround_s": time.monotonic() - submitted, "host": reply.get("host"),
                                           "pid": reply.get("pid"), "executor": executor.name, "alone": alone,
                                           "t_s": time.monotonic() - t0,  # since the campaign started
