@@ -42,6 +42,7 @@ PER_STEP = ("run", "settle", "metrics", "bare")  # grow with the number of steps
 class Clock:
     def __init__(self):
         self.cpu, self.wall = {}, {}
+        self.loop = None  # which loop ran the case (RunResult.loop)
 
     def __call__(self, phase, fn, *args, **kwargs):
         c0, w0 = time.process_time(), time.perf_counter()
@@ -73,6 +74,7 @@ def one_case(system: str, overrides: dict, stop_time: float) -> Clock:
         result = clock("run", algorithm.run)
         if not result.ok:
             raise RuntimeError(f"{system}: {result.status}: {result.message}")
+        clock.loop = result.loop
 
         def settle():
             for r in recorders:
@@ -126,15 +128,21 @@ def main() -> None:
                 f"recording {(cpu['run'] - cpu['bare']) / steps * 1e6:.1f}, metrics "
                 f"{cpu['metrics'] / steps * 1e6:.1f} us/step")
         report["systems"][name]["wall_per_step_us"] = wall["run"] / steps * 1e6
+        report["systems"][name]["loop"] = clocks[-1].loop
+        print(f"{'':22s} loop: {clocks[-1].loop}")
     scale = 200.0 / args.stop_time
-    print("builtin:table2 extrapolated (300 cases of 200 s on 2 quiet cores, CPU per case / 2):")
+    first = next(iter(report["systems"]))
+    print(f"builtin:table2 extrapolated (300 cases of 200 s on 2 quiet cores, CPU per case / 2; ratio: CPU per "
+          f"case / {first}'s, measured in this run):")
     for name, m in report["systems"].items():
         cpu = m["cpu_s"]
         per_case = cpu["load"] + cpu["prepare"] + scale * (cpu["run"] + cpu["settle"] + cpu["metrics"])
+        m["per_case_cpu_s"] = per_case
         start = cpu["load"] + cpu["prepare"]
         print(f"  {name:20s} {per_case:6.2f} s CPU per case (start-up {start:.2f}, stepping "
               f"{scale * cpu['bare']:.2f}, recording {scale * (cpu['run'] - cpu['bare'] + cpu['settle']):.2f}, "
-              f"metrics {scale * cpu['metrics']:.2f}) -> {300 * per_case / 2 / 60:.1f} min")
+              f"metrics {scale * cpu['metrics']:.2f}) -> {300 * per_case / 2 / 60:.1f} min; ratio "
+              f"{per_case / report['systems'][first]['per_case_cpu_s']:.2f}")
         m["table2_minutes"] = 300 * per_case / 2 / 60
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
