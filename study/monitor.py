@@ -176,6 +176,10 @@ class RunMonitor(KernelSlave):
         """The C kernel's checks for the master's native loop (:meth:`MonitorCKernel.native_exchange`);
         None with the Python kernel."""
         method = getattr(self._kernel, "native_exchange", None)
+        cls = type(self)
+        if any(getattr(cls, name) is not getattr(RunMonitor, name) for name in ("update_outputs", "do_step", "set_input",
+                                                                                 "get_output", "record_first")):
+            return None  # a subclass does more per step than the kernel's call: it keeps the Python loop
         return method() if method is not None else None
 
     def end_startup(self) -> None:

@@ -120,3 +120,41 @@ def test_an_observer_that_raises_stops_the_run_where_the_python_loop_stops(exc):
     assert (native.steps_completed, native.last_time, native.failure_time) == \
         (python.steps_completed, python.last_time, python.failure_time)
     assert np.array_equal(a.rows, b.rows) and len(a.rows) == 58  # the recorder observed point 57 before
+
+
+def test_dask_local_cluster_workers_run_without_the_profiler():
+    """The campaign's Dask workers (issue 29.3): no 10 ms profiler, a 1 s event-loop tick and memory
+    monitor (study/campaign_run.py, DASK_WORKER_CONFIG), as the worker processes themselves report."""
+    pytest.importorskip("distributed", reason="dask's distributed is not installed (pip install '.[dask]')")
+    from uvcosim.study.campaign_run import DASK_WORKER_CONFIG, DaskExecutor
+
+    def worker_config():
+        import dask
+        return {key: dask.config.get(key) for key in DASK_WORKER_CONFIG}
+
+    executor = DaskExecutor(None, 1)
+    try:
+        (seen,) = executor.client.run(worker_config).values()
+    finally:
+        executor.close()
+    assert seen == DASK_WORKER_CONFIG
+    assert seen["distributed.worker.profile.enabled"] is False
+
+
+def test_a_subclass_that_overrides_a_per_step_method_keeps_the_python_loop(monkeypatch):
+    """An FmuSlave subclass whose set_input does more than the FMU call is never bypassed by C."""
+    from uvcosim.cosim.slaves.fmu import FmuSlave
+    calls = []
+
+    class Counting(FmuSlave):
+        def set_input(self, name, value):
+            calls.append(name)
+            super().set_input(name, value)
+
+    loaded = load_system(system_path("builtin:proposed-fmu"), stop_time=0.01).prepare()
+    plant = loaded.system.slaves["plant"]
+    monkeypatch.setattr(plant, "__class__", Counting)
+    s = loaded.settings
+    result = FixedStepAlgorithm(loaded.system, s.step, s.start, n_steps=s.n_steps).run()
+    assert result.ok and result.loop == "python: slave 'plant' (Counting) has no native exchange"
+    assert calls.count("u") == 11  # every point's input, through the subclass

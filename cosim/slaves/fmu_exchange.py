@@ -37,6 +37,10 @@ def _raw_function(function) -> _RawFunction:
     return _RawFunction(ctypes.cast(function, ctypes.c_void_p).value)
 
 
+#: The per-step methods whose work :meth:`FmuExchange.native_exchange` describes as C calls.
+_HOT_METHODS = ("set_input", "update_outputs", "get_output", "do_step")
+
+
 class FmuExchange:
     """Exchange and stepping of an initialized FMU instance (mixed into ``FmuSlave``, which holds
     ``_fmu``, ``fmi_version``, ``_fmu_ports``, ``log`` and ``_fail``)."""
@@ -213,6 +217,9 @@ class FmuExchange:
         native = getattr(self, "_native", None)
         if native is None or self._fmu is None:
             return None
+        cls = type(self)
+        if any(getattr(cls, name) is not getattr(FmuExchange, name) for name in _HOT_METHODS):
+            return None  # a subclass does more per call than these C calls: it keeps the Python loop
         v = self.fmi_version
         return {"module": native["module"], "outputs": native["outputs"],
                 "inputs": {port: ("set", v, entry[0], self._component.value, *entry[1:])
