@@ -5,7 +5,9 @@ communication step (1 ms), no recording, as fast as possible, measured in one ru
 machine, interleaved over several rounds:
 
 - ``ours``: ``uvcosim.cosim.algorithm.fixed_step.FixedStepAlgorithm`` on the system file (Gauss-Seidel, what
-  ``uvcosim run`` does without its recorders): the native loop (its steps in C, issue 29.2);
+  ``uvcosim run`` does without its recorders): the native loop (its steps in C, issue 29.2), per
+  step from a run of 2N steps minus one of N (the once-per-run costs out, as the C floor and
+  libcosim are timed); ``ours, run() all in``: one run of N steps, ``run()`` timed whole;
 - ``ours, Python loop``: the same with the native loop switched off (``native=False``): the generic
   Python loop over the same FMUs;
 - ``Python-slave loop``: ``builtin:proposed``, the same loop with the Python slaves and their C kernels
@@ -100,6 +102,14 @@ def ours(path: Path, steps: int, native: bool | None = None, expect: str | None 
     return elapsed / s.n_steps, cpu / s.n_steps  # the steps, the final point and terminating the FMUs
 
 
+def ours_marginal(path: Path, steps: int) -> tuple[float, float]:
+    """Our master's time per step without its once-per-run costs (the point t_0, terminating the
+    FMUs, removing their folders): a run of 2N steps minus a run of N, over N; what the C floor
+    (its loop only) and libcosim (``execution.step(N)`` only) are timed on."""
+    one, two = ours(path, steps), ours(path, 2 * steps)
+    return tuple((2 * steps * b - steps * a) / steps for a, b in zip(one, two))
+
+
 def ours_split(path: Path, steps: int) -> dict:
     loaded = load_system(path, stop_time=steps * 0.001).prepare()
     s = loaded.settings
@@ -181,7 +191,7 @@ def main() -> None:
             loaded = load_system(path)
             osp[name] = write_osp(loaded, tmp / f"{name}_osp")
             loaded.system.terminate_slaves()
-        times = {k: [] for k in ("loop ours", "loop ours, Python loop", "loop libcosim", "loop FMU calls only",
+        times = {k: [] for k in ("loop ours", "loop ours, run() all in", "loop ours, Python loop", "loop libcosim", "loop FMU calls only",
                                  "loop Python-slave loop", "digital ours", "digital libcosim", "plant ours",
                                  "plant libcosim")}
         driver = fmu_loop_floor.compile_driver(tmp)
@@ -194,14 +204,15 @@ def main() -> None:
         for _ in range(args.rounds):
             for name, plan in plans.items():
                 floor[name].append((math.nan, fmu_loop_floor.run_c(driver, plan)[0]))  # the driver times CPU only
-            times["loop ours"].append(ours(loop, args.steps))
+            times["loop ours"].append(ours_marginal(loop, args.steps))
+            times["loop ours, run() all in"].append(ours(loop, args.steps))
             times["loop ours, Python loop"].append(ours(loop, args.steps, native=False, expect=None))
             times["loop libcosim"].append(libcosim(osp["loop"], args.steps))
             times["loop FMU calls only"].append(fmu_calls_only(loop, args.steps))
             times["loop Python-slave loop"].append(ours(python_slaves, args.steps, expect=None))
-            times["digital ours"].append(ours(digital, args.steps))
+            times["digital ours"].append(ours_marginal(digital, args.steps))
             times["digital libcosim"].append(libcosim(osp["digital"], args.steps))
-            times["plant ours"].append(ours(plant, args.steps))
+            times["plant ours"].append(ours_marginal(plant, args.steps))
             times["plant libcosim"].append(libcosim(osp["plant"], args.steps))
         split = ours_split(loop, args.steps)
     load1 = os.getloadavg()[0]
@@ -214,7 +225,7 @@ def main() -> None:
     print(f"  {'':<24} {'wall':>26} {'CPU':>26}   {'/ floor wall, CPU':>18}   {'/ libcosim wall, CPU':>20}")
     for name, values in floor.items():
         times[f"{name} C floor"] = values
-    order = ["loop C floor", "loop ours", "loop ours, Python loop", "loop FMU calls only", "loop Python-slave loop",
+    order = ["loop C floor", "loop ours", "loop ours, run() all in", "loop ours, Python loop", "loop FMU calls only", "loop Python-slave loop",
              "loop libcosim", "digital C floor", "digital ours", "digital libcosim", "plant C floor", "plant ours",
              "plant libcosim"]
     for k in order:
