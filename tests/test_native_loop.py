@@ -8,6 +8,7 @@ system run by the Python loop (``native=False`` / ``UVCOSIM_NATIVE_LOOP=0``).
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,7 +25,7 @@ NOISE = {"plant.noise_enabled": True, "plant.seed_noise": 5}
 
 
 def run(system: str, native, stop_time=1.0, overrides=NOISE, observers=(), exchange=None, step=None):
-    loaded = load_system(system_path(system), stop_time=stop_time, overrides=overrides, step=step,
+    loaded = load_system(system_path(system) if str(system).startswith("builtin:") else system, stop_time=stop_time, overrides=overrides, step=step,
                          exchange=exchange).prepare()
     s = loaded.settings
     rec = MemoryRecorder(loaded.system)  # every output and input of every slave, every point
@@ -44,6 +45,23 @@ def test_the_four_fmu_loops_give_the_python_loops_records_bit_for_bit(system):
     assert rows_native.rows.shape == rows_python.rows.shape == (1001, 1 + len(rows_python.columns))
     assert np.array_equal(rows_native.rows, rows_python.rows)  # bit for bit, every column, every point
     assert (native.steps_completed, native.last_time) == (python.steps_completed, python.last_time)
+
+
+def test_the_fmi3_loop_gives_the_python_loops_records_bit_for_bit(tmp_path, fmu3):
+    """The proposed loop with every FMU in its FMI 3.0 build (fmi3GetFloat64, fmi3SetFloat64, fmi3DoStep
+    with its flags through the native loop)."""
+    from uvcosim.fmu_controllers.build import ensure_fmu
+    text = Path(system_path("builtin:proposed-fmu")).read_text().replace('"builtin:RexROV"', repr(str(fmu3)))
+    for model in ("ReferenceTrajectory", "NussbaumObserver", "RegionTrackingController"):
+        text = text.replace(f'"builtin:{model}"', repr(str(ensure_fmu(model, 3))))
+    assert "fmu = \"builtin:" not in text
+    system = tmp_path / "proposed-fmi3.toml"
+    system.write_text(text)
+    python, a = run(system, False, 0.5)
+    native, b = run(system, None, 0.5)
+    assert python.ok and native.ok and native.loop == NATIVE_LOOP
+    assert {s.fmi_version for s in load_system(system).system.slaves.values()} == {3}
+    assert np.array_equal(a.rows, b.rows) and a.rows.shape[0] == 501
 
 
 def test_jacobi_gives_the_python_loops_records_bit_for_bit():
