@@ -8,6 +8,7 @@ system run by the Python loop (``native=False`` / ``UVCOSIM_NATIVE_LOOP=0``).
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -176,3 +177,44 @@ def test_a_subclass_that_overrides_a_per_step_method_keeps_the_python_loop(monke
     result = FixedStepAlgorithm(loaded.system, s.step, s.start, n_steps=s.n_steps).run()
     assert result.ok and result.loop == "python: slave 'plant' (Counting) has no native exchange"
     assert calls.count("u") == 11  # every point's input, through the subclass
+
+
+@pytest.fixture(scope="module")
+def test_fmus(tmp_path_factory):
+    """The type-test FMUs of tests/fmus (built from C): String outputs, and stop_at, which ends the run."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "fmus"))
+    from build_test_fmu import build
+    out = tmp_path_factory.mktemp("native_loop_fmus")
+    return {name: build(name, out) for name in ("Types2", "Types3")}
+
+
+@pytest.mark.parametrize("name, port, step, stop_at, last", [("Types3", "f64", 0.1, 0.55, 0.6),
+                                                              ("Types2", "r", 0.25, 0.5, 0.5)])
+def test_an_fmu_that_ends_the_run_ends_it_where_the_python_loop_does(test_fmus, tmp_path, name, port, step, stop_at,
+                                                                     last):
+    """FMI 3 terminateSimulation and FMI 2 discard + fmi2Terminated from a doStep made in C; the FMUs'
+    String outputs are read back in Python at every point (a callback of the native loop)."""
+    system = tmp_path / f"{name}.toml"
+    system.write_text(f'connections = ["a.{port}_out -> a.{port}_in"]\n[simulation]\nstep = {step}\nstop = 2.0\n'
+                      f'[slaves.a]\nfmu = {str(test_fmus[name])!r}\n[slaves.a.parameters]\nstop_at = {stop_at}\n')
+    results = {}
+    for native in (False, None):
+        loaded = load_system(system).prepare()
+        s = loaded.settings
+        rec = MemoryRecorder(loaded.system, [f"a.{port}_out"])
+        texts = []
+
+        class Strings:  # what update_outputs read from the String output at each point
+            def observe(self, k, t, slave=loaded.system.slaves["a"]):
+                texts.append(list(slave.get_output("s_out")))
+        algorithm = FixedStepAlgorithm(loaded.system, s.step, s.start, n_steps=s.n_steps, observers=[rec, Strings()],
+                                       native=native)
+        results[native] = (algorithm.run(), rec.rows.copy(), texts)
+    (python, a, ta), (native, b, tb) = results[False], results[None]
+    assert native.loop == NATIVE_LOOP
+    assert native.status == python.status == "completed"
+    assert native.ended_by == python.ended_by == "a" and native.ended_at == python.ended_at == pytest.approx(last)
+    assert native.message == python.message and "asked to end the simulation" in native.message
+    assert (native.steps_completed, native.last_time) == (python.steps_completed, python.last_time)
+    assert np.array_equal(a, b) and a[-1, 0] == pytest.approx(last)
+    assert ta == tb and len(ta) == len(a) and ta[0] != ta[-1]

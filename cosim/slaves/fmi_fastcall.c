@@ -212,7 +212,7 @@ static PyObject *step_call(PyObject *module, PyObject *args)
  * Python callback that raised, a signal (Ctrl-C); `report` (int64[4]) says where: the step k, the code
  * (LOOP_*), the operation, slave or observer index, the FMI status.
  */
-enum { OP_GET = 1, OP_SET = 2, OP_COPY = 3, OP_KERNEL = 4 };
+enum { OP_GET = 1, OP_SET = 2, OP_COPY = 3, OP_KERNEL = 4, OP_CALL = 5 };
 enum { OB_RECORD = 1, OB_CALL = 2 };
 enum {
     LOOP_DONE = 0,
@@ -367,6 +367,13 @@ static PyObject *loop_run(PyObject *self, PyObject *const *args, Py_ssize_t narg
                     }
                     Py_DECREF(r);
                 }
+            } else if (o->kind == OP_CALL) {
+                PyObject *r = PyObject_CallNoArgs(o->callback);
+                if (!r) {
+                    report_at(l->report, k, LOOP_EVAL_RAISED, i, 0);
+                    return NULL;
+                }
+                Py_DECREF(r);
             } else if ((status = call_fmi_values(o)) > 1) {
                 report_at(l->report, k, LOOP_EVAL_STATUS, i, status);
                 Py_RETURN_NONE;
@@ -461,9 +468,10 @@ static PyObject *loop_new(PyTypeObject *type, PyObject *args, PyObject *kwargs)
         o->unseen = as_address(unseen);
         o->callback = cb == Py_None ? NULL : cb;
         if (PyErr_Occurred()) break;
-        if (o->kind < OP_GET || o->kind > OP_KERNEL || !o->fn != (o->kind == OP_COPY) || n_vr < 0 || n_values < 0 ||
+        if (o->kind < OP_GET || o->kind > OP_CALL || !o->fn != (o->kind == OP_COPY || o->kind == OP_CALL) || n_vr < 0 ||
+            n_values < 0 || (o->kind == OP_CALL && !(o->callback && PyCallable_Check(o->callback))) ||
             (o->kind == OP_COPY && !(o->dst && o->values)) ||
-            (o->kind != OP_COPY && o->kind != OP_KERNEL && (!o->values || (o->version != 2 && o->version != 3))) ||
+            ((o->kind == OP_GET || o->kind == OP_SET) && (!o->values || (o->version != 2 && o->version != 3))) ||
             (o->kind == OP_KERNEL && !(o->unseen && o->callback && PyCallable_Check(o->callback)))) {
             PyErr_Format(PyExc_ValueError, "loop operation %zd: inconsistent fields", i);
             break;

@@ -143,7 +143,7 @@ class FmuExchange:
             self._fmu3_flags = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
         self._do_step = self._step_call(functions[self._step_name])
         flags = tuple(ctypes.addressof(f) for f in self._fmu3_flags) if v == 3 else (None,) * 4
-        self._native = None if self._fast is None or self._strings else {
+        self._native = None if self._fast is None else {
             "module": self._fast, "outputs": native_out, "inputs": native_in, "get": native_get,
             "step": (v, ctypes.cast(functions[self._step_name], ctypes.c_void_p).value, self._component.value, *flags)}
         if v == 2:  # the hot path: this instance's own do_step(t, h), checking its status
@@ -204,7 +204,7 @@ class FmuExchange:
     def native_exchange(self) -> dict | None:
         """The exchange of this instance as C calls, for the master's native loop
         (:mod:`uvcosim.cosim.algorithm.fixed_step`, "The native loop"), or None where there is none (no
-        fastcall extension, String outputs, not set up). The addresses stay valid until ``terminate``.
+        fastcall extension, not set up; String outputs are read back in Python, as here). The addresses stay valid until ``terminate``.
 
         ``module``: the extension (its ``Loop``); ``outputs``: port -> (address, size, float64?);
         ``inputs``: port -> ("set", FMI version, function, instance, value references, count, size,
@@ -221,12 +221,16 @@ class FmuExchange:
         if any(getattr(cls, name) is not getattr(FmuExchange, name) for name in _HOT_METHODS):
             return None  # a subclass does more per call than these C calls: it keeps the Python loop
         v = self.fmi_version
+        evaluate = [((1, v, fn, self._component.value, vr, n_vr, values, n_values,
+                      None, None, None, None, None, None, None), name)
+                    for fn, vr, n_vr, values, n_values, name in native["get"]]
+        if self._strings:  # the texts are copied in Python, as update_outputs does, after the numbers
+            evaluate.append(((5, v, None, None, None, 0, None, 0, None, None, None, None, None, None,
+                              self._read_strings), f"fmi{v}GetString"))
         return {"module": native["module"], "outputs": native["outputs"],
                 "inputs": {port: ("set", v, entry[0], self._component.value, *entry[1:])
                            for port, entry in native["inputs"].items()},
-                "evaluate": [((1, v, fn, self._component.value, vr, n_vr, values, n_values,
-                               None, None, None, None, None, None, None), name)
-                             for fn, vr, n_vr, values, n_values, name in native["get"]],
+                "evaluate": evaluate,
                 "step": native["step"], "fail": self._fail, "step_outcome": self._step_outcome}
 
     def _step_outcome(self, status: int, t: float) -> None:
