@@ -72,10 +72,12 @@ def test_jacobi_gives_the_python_loops_records_bit_for_bit():
     assert np.array_equal(a.rows, b.rows)
 
 
-def test_the_monitored_loop_records_files_and_monitor_metadata_as_the_python_loop(tmp_path, monkeypatch):
-    """The campaigns' system (run monitor with its C kernel, two record blocks, NPY files): the files,
-    the monitor's counts and first occurrences (the start-up transient ends at 1 s, inside the run:
-    that step runs in Python) are the Python loop's."""
+@pytest.mark.parametrize("record_format", ["npy", "csv"])
+def test_the_monitored_loop_records_files_and_monitor_metadata_as_the_python_loop(tmp_path, monkeypatch, record_format):
+    """The campaigns' system (run monitor with its C kernel, two record blocks): the files (4001 rows:
+    the C loop hands two full row blocks to the recorder's writer on the way), the monitor's counts and
+    first occurrences (the start-up transient ends at 1 s, inside the run: that step runs in Python)
+    are the Python loop's."""
     from uvcosim.cosim.cli.run import run_system_file
     from uvcosim.study.fmu_twins import fmu_loop_for
     system = fmu_loop_for("proposed")
@@ -84,18 +86,20 @@ def test_the_monitored_loop_records_files_and_monitor_metadata_as_the_python_loo
         monkeypatch.setenv("UVCOSIM_NATIVE_LOOP", flag)
         out = tmp_path / flag
         with pytest.warns(Warning):  # the monitor's thrust warnings
-            result = run_system_file(system, out, overrides={**NOISE, "plant.seed_current": 3}, stop_time=1.5,
-                                     record_format="npy")
+            result = run_system_file(system, out, overrides={**NOISE, "plant.seed_current": 3}, stop_time=4.0,
+                                     record_format=record_format)
         assert result.ok, result.message
         outputs[flag] = out
-    for name in ("fast.npy", "slow.npy"):
-        assert np.array_equal(np.load(outputs["0"] / name), np.load(outputs["1"] / name))
-    meta = {flag: json.loads((outputs[flag] / "fast.npy.meta.json").read_text()) for flag in outputs}
+    for name in (f"fast.{record_format}", f"slow.{record_format}"):
+        assert (outputs["0"] / name).read_bytes() == (outputs["1"] / name).read_bytes()
+    rows = np.load(outputs["1"] / "fast.npy") if record_format == "npy" else \
+        np.loadtxt(outputs["1"] / "fast.csv", delimiter=",", skiprows=1)
+    assert rows.shape[0] == 4001 and np.array_equal(rows[:, 0], np.arange(4001) * 1e-3)
+    meta = {flag: json.loads((outputs[flag] / f"fast.{record_format}.meta.json").read_text()) for flag in outputs}
     assert meta["1"]["loop"] == NATIVE_LOOP
     assert meta["0"]["loop"] == "python: the native loop is switched off (UVCOSIM_NATIVE_LOOP=0)"
     assert meta["0"]["fmus"]["monitor"] == meta["1"]["fmus"]["monitor"]
-    assert meta["1"]["fmus"]["monitor"]["points"] == 1501
-    assert np.load(outputs["1"] / "fast.npy").shape[0] == 1501
+    assert meta["1"]["fmus"]["monitor"]["points"] == 4001
 
 
 @pytest.mark.filterwarnings("ignore::Warning")
