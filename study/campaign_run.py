@@ -145,9 +145,14 @@ class LocalExecutor:
 #: with the GIL held (measured: a case ran 30-80 % slower on such a worker than on the local pool's);
 #: the event loop's tick (20 ms) and memory monitor (100 ms) wake a second thread that needs the GIL
 #: as often. A campaign's worker runs one long task at a time: none of them is needed at that rate.
+#: And the nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536, which fixes glibc's mmap
+#: threshold at 128 kB: every array of the case above that size is mapped and unmapped again, each
+#: time with its page faults (measured: 11 times the local pool worker's minor faults and 4 times its
+#: system time per case); unset, the worker's allocator behaves as the local pool's.
 #: A running scheduler's workers (``dask:tcp://...``) keep their own configuration.
 DASK_WORKER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
-                      "distributed.worker.memory.monitor-interval": "1s"}
+                      "distributed.worker.memory.monitor-interval": "1s",
+                      "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 
 
 class DaskExecutor:

@@ -8,6 +8,7 @@ system run by the Python loop (``native=False`` / ``UVCOSIM_NATIVE_LOOP=0``).
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -152,15 +153,18 @@ def test_dask_local_cluster_workers_run_without_the_profiler():
     from uvcosim.study.campaign_run import DASK_WORKER_CONFIG, DaskExecutor
 
     def worker_config():
+        import os
+
         import dask
-        return {key: dask.config.get(key) for key in DASK_WORKER_CONFIG}
+        return {key: dask.config.get(key) for key in DASK_WORKER_CONFIG}, os.environ.get("MALLOC_TRIM_THRESHOLD_")
 
     executor = DaskExecutor(None, 1)
     try:
-        (seen,) = executor.client.run(worker_config).values()
+        ((seen, trim),) = executor.client.run(worker_config).values()
     finally:
         executor.close()
     assert seen == DASK_WORKER_CONFIG
+    assert trim == os.environ.get("MALLOC_TRIM_THRESHOLD_")  # not Dask's 65536: the allocator of the local pool
     assert seen["distributed.worker.profile.enabled"] is False
 
 
