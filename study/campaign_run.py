@@ -52,6 +52,37 @@ BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 # ----------------------------------------------------------------------------- the worker side
 
+_ALLOCATOR_SET: list = []  # once per process
+
+
+def keep_freed_memory() -> None:
+    """Let glibc's allocator keep the memory a case frees for the next case (once per process).
+
+    A case's metrics read records of 200,001 rows and work on arrays of a few MB each; with glibc's
+    defaults each such array freed at the top of the heap is given back to the system and taken
+    again, page by page, by the next one: 26,000-31,000 page faults and 0.6-0.7 s of system time per
+    200 s case, a third of the case (measured, ``benchmarks/case_phases.py``). Arrays below 256 MB
+    are therefore taken from the heap and the heap is cut back only above 512 MB free, as a
+    worker that runs one case after another wants; the values computed do not change. Nothing is
+    done where the user set ``MALLOC_TRIM_THRESHOLD_`` or ``MALLOC_MMAP_THRESHOLD_``, or off glibc."""
+    if _ALLOCATOR_SET:
+        return
+    _ALLOCATOR_SET.append(True)
+    import platform
+    if sys.platform != "linux" or platform.libc_ver()[0] != "glibc" or \
+            {"MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_"} & set(os.environ):
+        return
+    import ctypes
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    m_trim_threshold, m_mmap_threshold = -1, -3  # <malloc.h>
+    mallopt(m_mmap_threshold, 256 << 20)
+    mallopt(m_trim_threshold, 512 << 20)
+
+
 def run_case(task: dict) -> dict:
     """Run one case with the master and return ``{"status", "error", "metrics", "wall_s", "cpu_s", "host", "pid"}``.
 
@@ -60,6 +91,7 @@ def run_case(task: dict) -> dict:
     directory, removed). Never raises for a failing case: the failure is the result.
     """
     import socket
+    keep_freed_memory()
     t0, c0 = time.monotonic(), time.process_time()
     keep = task.get("records_dir")
     out = Path(keep) if keep else Path(tempfile.mkdtemp(prefix="uvcosim-case-"))

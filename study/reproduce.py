@@ -401,7 +401,9 @@ def run_cases(cases: list[Case], tf: float, step: float, seed_current: int, seed
 
 def case_result(case: Case) -> dict:
     """The metrics of a finished case, or its failure."""
+    from uvcosim.study.campaign_run import keep_freed_memory
     from uvcosim.study.metrics import MetricsError, case_metrics
+    keep_freed_memory()  # the metrics' large temporaries reuse memory instead of faulting it in again
 
     if case.returncode != 0:
         tail = _log_tail(case.out_dir / "run.log")
