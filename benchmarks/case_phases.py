@@ -104,6 +104,8 @@ def main() -> None:
         os.environ.setdefault(var, "1")
     import warnings
     warnings.simplefilter("ignore", RuntimeWarning)  # the monitor's first-of-a-kind warnings
+    from uvcosim.study.campaign_run import keep_freed_memory
+    keep_freed_memory()  # as run_case does on a campaign's worker
     from uvcosim.cosim.system import registry
 
     steps = round(args.stop_time / 1e-3)
