@@ -9,7 +9,10 @@ are run three ways, one at a time so that only the overhead differs:
   direct   uvcosim.study.campaign_run.run_case called in this process, one case after the other (the
            master, NPY records in a temporary directory, the metrics): the work itself;
   local:1  uvcosim campaign's driver with a one-worker process pool;
-  dask:1   the driver with a one-worker Dask LocalCluster (with --dask, if distributed is installed).
+  dask:1   the driver with a one-worker Dask LocalCluster (with --dask, if distributed is installed);
+  interleaved  (with --dask) the same cases on a local pool's worker and a Dask worker, alternating
+           case by case so that both see the same load: the ratio of the two is what the Dask worker
+           costs a case, the figure to read on a shared machine.
 
 Overhead per case = (campaign wall time - direct wall time) / cases, and relative to the direct
 time of a case. The campaign's wall time includes starting the pool or cluster, shipping the
@@ -99,6 +102,38 @@ def main() -> None:
         cpu_slower = sum(e["cpu_s"] for e in log[1:]) / sum(cpus[1:]) - 1
         print(f"{'':<10}  CPU: cases 2..N took {100 * cpu_slower:+.1f} % more CPU (the worker process's, all its "
               f"threads) than in this process; load average {os.getloadavg()[0]:.1f}")
+    if "dask:1" in executors:
+        interleaved(tasks, cases)
+        print(f"load average {os.getloadavg()[0]:.1f} at the end")
+
+
+def interleaved(tasks: list, cases: list) -> None:
+    """The same cases on a local pool's worker and a Dask worker, one after the other, alternating, so
+    that both see the same load: what the Dask worker itself costs a case (issue 29.3: at most 2 %)."""
+    import statistics
+    from concurrent.futures import ProcessPoolExecutor
+
+    from uvcosim.study import campaign_run
+    pool = ProcessPoolExecutor(1)
+    dask = campaign_run.DaskExecutor(None, 1)
+    runs = {"local": lambda t: pool.submit(campaign_run.run_case, t).result(),
+            "dask": lambda t: dask.client.submit(campaign_run.run_case, t, pure=False).result()}
+    replies = {name: [] for name in runs}
+    try:
+        for i, case in enumerate(cases):
+            for name, run in runs.items():
+                reply = run(tasks[case.key])
+                if i:  # the first case of each worker: its imports and first loads
+                    replies[name].append(reply)
+    finally:
+        dask.close()
+        pool.shutdown()
+    for which in ("wall_s", "cpu_s"):
+        ratio = statistics.median(d[which] / loc[which] for d, loc in zip(replies["dask"], replies["local"]))
+        print(f"interleaved  dask:1 / local:1, {which[:-2]} per case: median of {len(replies['dask'])} per-case ratios "
+              f"{ratio:.3f} ({100 * (ratio - 1):+.1f} %, target <= +2 %); medians "
+              f"{statistics.median(r[which] for r in replies['dask']):.3f} s against "
+              f"{statistics.median(r[which] for r in replies['local']):.3f} s")
 
 
 if __name__ == "__main__":
