@@ -181,10 +181,15 @@ class LocalExecutor:
 #: threshold at 128 kB: every array of the case above that size is mapped and unmapped again, each
 #: time with its page faults (measured: 11 times the local pool worker's minor faults and 4 times its
 #: system time per case); unset, the worker's allocator behaves as the local pool's.
+#: A Dask worker runs the case in a thread of its own, whose allocations glibc serves from a thread
+#: arena of at most 64 MB heaps that :func:`keep_freed_memory` does not reach (measured: 9,000 page
+#: faults and 0.44 s of system time per 200 s case against the local pool's 500 and 0.05 s):
+#: MALLOC_ARENA_MAX=1 gives every thread the main heap, as the local pool's worker has.
 #: A running scheduler's workers (``dask:tcp://...``) keep their own configuration.
 DASK_WORKER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
                       "distributed.worker.memory.monitor-interval": "1s",
-                      "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+                      "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                      "distributed.nanny.pre-spawn-environ.MALLOC_ARENA_MAX": 1}
 
 
 class DaskExecutor:

@@ -148,7 +148,8 @@ def test_an_observer_that_raises_stops_the_run_where_the_python_loop_stops(exc):
 
 def test_dask_local_cluster_workers_run_without_the_profiler():
     """The campaign's Dask workers (issue 29.3): no 10 ms profiler, a 1 s event-loop tick and memory
-    monitor (study/campaign_run.py, DASK_WORKER_CONFIG), as the worker processes themselves report."""
+    monitor, glibc's own trim threshold and one malloc arena (study/campaign_run.py, DASK_WORKER_CONFIG),
+    as the worker processes themselves report."""
     pytest.importorskip("distributed", reason="dask's distributed is not installed (pip install '.[dask]')")
     from uvcosim.study.campaign_run import DASK_WORKER_CONFIG, DaskExecutor
 
@@ -156,7 +157,8 @@ def test_dask_local_cluster_workers_run_without_the_profiler():
         import os
 
         import dask
-        return {key: dask.config.get(key) for key in DASK_WORKER_CONFIG}, os.environ.get("MALLOC_TRIM_THRESHOLD_")
+        return ({key: dask.config.get(key) for key in DASK_WORKER_CONFIG},
+                (os.environ.get("MALLOC_TRIM_THRESHOLD_"), os.environ.get("MALLOC_ARENA_MAX")))
 
     executor = DaskExecutor(None, 1)
     try:
@@ -164,7 +166,8 @@ def test_dask_local_cluster_workers_run_without_the_profiler():
     finally:
         executor.close()
     assert seen == DASK_WORKER_CONFIG
-    assert trim == os.environ.get("MALLOC_TRIM_THRESHOLD_")  # not Dask's 65536: the allocator of the local pool
+    # not Dask's trim threshold of 65536, and one arena: the allocator of the local pool's worker
+    assert trim == (os.environ.get("MALLOC_TRIM_THRESHOLD_"), os.environ.get("MALLOC_ARENA_MAX", "1"))
     assert seen["distributed.worker.profile.enabled"] is False
 
 
