@@ -10,7 +10,8 @@ The Python side, one concept per module: :mod:`.sources` (the layer's files), :m
 ModelStructure, buildDescription.xml), :mod:`.instantiation` (the instantiation token),
 :mod:`.toolchain` (compiler, FMI headers, platform folders), :mod:`.reproducible` (fixed
 dates, the reproducible zip), :mod:`.build` (compile and pack one FMU), :mod:`.cache` (where
-FMUs are built, rebuilding under the build lock) and :mod:`.command` (``uvcosim build-fmu``).
+FMUs are built, rebuilding under the build lock) and :mod:`.command` (``uvcosim build-fmu``); on the host side, :mod:`.host_logger`
+(the one FMI 2.0 logger callback a Python process gives fmpy).
 
 A model core (``fmu_plant/``, ``fmu_controllers/``) declares its variables and its FMU and
 calls these; this package imports no model core and nothing of the master (``uvcosim.cosim``).

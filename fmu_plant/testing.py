@@ -9,29 +9,15 @@ Log messages of the FMU are collected in ``plant.messages`` (status, category, t
 """
 from __future__ import annotations
 
-import ctypes
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from uvcosim.fmi_layer import host_logger
 from uvcosim.fmu_plant.build import ensure_fmu
 
 OUTPUT_GROUPS = {"eta": 6, "eta_meas": 6, "nu": 6, "eta_dot": 6, "v_current": 3, "u_applied": 8, "eta_meas_time": 6}
-
-# fmpy's C logger proxy keeps one Python callback for the whole process: every FMI 2.0 instance
-# registers the same function, which hands the message to its Plant by componentEnvironment.
-_PLANTS: dict[int, "Plant"] = {}
-_NEXT_ID = [1]
-
-
-def _dispatch_log2(env, name, status, category, message):
-    plant = _PLANTS.get(int(env or 0))
-    if plant is not None:
-        plant.messages.append((int(status), category.decode(), message.decode()))
-
-
-_LOGGER2 = None
 
 
 class Plant:
@@ -49,27 +35,11 @@ class Plant:
         self.messages: list[tuple[int, str, str]] = []
         ident = self.md.coSimulation.modelIdentifier
         if fmi_version == 2:
-            from fmpy.fmi2 import (FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
-                                   fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE)
-            from fmpy import calloc, free
+            from fmpy.fmi2 import FMU2Slave
             self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir, modelIdentifier=ident,
                                  instanceName=instance_name)
-            global _LOGGER2
-            if _LOGGER2 is None:
-                _LOGGER2 = fmi2CallbackLoggerTYPE(_dispatch_log2)
-            self._env_id = _NEXT_ID[0]
-            _NEXT_ID[0] += 1
-            _PLANTS[self._env_id] = self
-            cb = fmi2CallbackFunctions()
-            cb.logger = _LOGGER2
-            cb.componentEnvironment = ctypes.c_void_p(self._env_id)
-            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            try:
-                from fmpy.logging import addLoggerProxy
-                addLoggerProxy(ctypes.byref(cb))   # formats the printf-style message in C
-            except Exception:  # pragma: no cover - the proxy ships with fmpy
-                pass
+            # fmpy's logger proxy holds one callback per process: fmi_layer.host_logger's, by number
+            cb, self._log_number = host_logger.callbacks(self._log2)
             self._callbacks = cb
             self.fmu.instantiate(callbacks=cb, loggingOn=logging_on)
         else:
@@ -85,6 +55,9 @@ class Plant:
             self.initialize()
 
     # -- logging -------------------------------------------------------------------------
+    def _log2(self, status, category, message):
+        self.messages.append((int(status), category.decode(), message.decode()))
+
     def _log3(self, env, status, category, message):
         self.messages.append((int(status), category.decode(), message.decode()))
 
@@ -178,7 +151,7 @@ class Plant:
         except Exception:
             pass
         self.fmu.freeInstance()
-        _PLANTS.pop(getattr(self, "_env_id", None), None)
+        host_logger.release(getattr(self, "_log_number", None))
 
 
 def open_plant(fmi_version: int = 2, params: dict | None = None, **kwargs) -> Plant:

@@ -37,7 +37,6 @@ asks to end the simulation (FMI 2: doStep returns fmi2Discard and ``fmi2GetBoole
 """
 from __future__ import annotations
 
-import ctypes
 import hashlib
 import shutil
 from collections import deque
@@ -274,21 +273,14 @@ class FmuSlave(FmuExchange, Slave):
         self._unzip_dir = fmpy.extract(str(self.path))
         md = self.md
         if self.fmi_version == 2:
-            from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                                   fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-            from fmpy import calloc, free
+            from fmpy.fmi2 import FMU2Slave
+
+            from uvcosim.fmi_layer import host_logger
             self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzip_dir,
                                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
-            callbacks = fmi2CallbackFunctions()
-            callbacks.logger = fmi2CallbackLoggerTYPE(
-                lambda env, instance, status, category, message: self._log(status, category, message))
-            callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            try:  # fmpy's C shim formats printf-style arguments of the log message
-                from fmpy.logging import addLoggerProxy
-                addLoggerProxy(ctypes.byref(callbacks))
-            except Exception:
-                pass
+            # the process's one logger, this slave found by componentEnvironment (host_logger says why)
+            host_logger.release(getattr(self, "_log_number", None))
+            callbacks, self._log_number = host_logger.callbacks(self._log)
             self._callbacks = callbacks  # keep the callbacks alive as long as the instance
             try:
                 self._fmu.instantiate(callbacks=callbacks, loggingOn=False)
