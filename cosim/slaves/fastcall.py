@@ -93,7 +93,10 @@ def _load():
 
 
 def module():
-    """The extension module (``values_call``, ``step_call``), or None where it cannot be built."""
+    """The extension module (``values_call``, ``step_call``, and ``Loop``, the master's native loop:
+    :mod:`uvcosim.cosim.algorithm.fixed_step`, "The native loop"; its operation, observer and step
+    tuples are those ``FmuExchange.native_exchange`` and the algorithm build, documented in
+    ``fmi_fastcall.c``), or None where it cannot be built."""
     if not _loaded:
         _loaded.append(_load())
     return _loaded[0]
