@@ -415,7 +415,14 @@ static PyObject *loop_run(PyObject *self, PyObject *const *args, Py_ssize_t narg
 
 static void *as_address(PyObject *value) { return value == Py_None ? NULL : PyLong_AsVoidPtr(value); }
 
-/* Loop(t0, h, report, ops, observers, steps): each op, observer and step a tuple (fastcall.py documents them). */
+/* Loop(t0, h, report, ops, observers, steps); addresses are ints (None: NULL), the Python side keeps the memory alive.
+ *   op:       (kind, fmi_version, fn, instance, vr, n_vr, values, n_values, dst, params, state, in, out, unseen,
+ *              callback): OP_GET/OP_SET fn(instance, vr, n_vr, values[, n_values]); OP_COPY n_values doubles from
+ *              values to dst; OP_KERNEL mask = fn(params, state, in, out, t), callback(mask, t) for unseen kinds;
+ *              OP_CALL callback() (String outputs read in Python)
+ *   observer: (kind, decimation, cursor, width, copies, n_copies, callback): OB_RECORD rows into the block of
+ *              cursor, callback() when it is full; OB_CALL callback(k, t)
+ *   step:     (fmi_version, fn, instance, flag0, flag1, flag2, last_time); fn None: no doStep for that slave */
 static PyObject *loop_new(PyTypeObject *type, PyObject *args, PyObject *kwargs)
 {
     double t0, h;
