@@ -229,3 +229,20 @@ def test_an_fmu_that_ends_the_run_ends_it_where_the_python_loop_does(test_fmus, 
     assert (native.steps_completed, native.last_time) == (python.steps_completed, python.last_time)
     assert np.array_equal(a, b) and a[-1, 0] == pytest.approx(last)
     assert ta == tb and len(ta) == len(a) and ta[0] != ta[-1]
+
+
+def test_a_failing_get_in_c_is_reported_as_by_the_python_loop():
+    """A reference path of amplitude 1e300 makes the controller's thrust overflow at the first step:
+    its fmi2GetReal returns error at t = 1 ms, in the C loop; the same slave, time and message (the
+    FMU's log included) as the Python loop's."""
+    overrides = {"trajectory.path": "sines", "trajectory.amplitude": [1e300] + [0.0] * 23,
+                 "trajectory.omega": [2.0] + [0.0] * 23, "trajectory.phase": [1.5707963267948966] + [0.0] * 23}
+    python, _ = run("builtin:proposed-fmu", False, 0.1, overrides=overrides)
+    native, _ = run("builtin:proposed-fmu", None, 0.1, overrides=overrides)
+    assert native.loop == NATIVE_LOOP
+    assert native.status == python.status == "failed"
+    assert native.failed_slave == python.failed_slave == "controller"
+    assert native.message == python.message and "fmi2GetReal returned error" in native.message
+    assert "is not finite at t = 0.001 s" in native.message
+    assert (native.steps_completed, native.last_time, native.failure_time) == \
+        (python.steps_completed, python.last_time, python.failure_time) == (1, 0.0, 0.001)
