@@ -10,6 +10,7 @@ Log messages of the FMU are collected in ``plant.messages`` (status, category, t
 from __future__ import annotations
 
 import ctypes
+import weakref
 from pathlib import Path
 from typing import Callable
 
@@ -19,16 +20,24 @@ from uvcosim.fmu_plant.build import ensure_fmu
 
 OUTPUT_GROUPS = {"eta": 6, "eta_meas": 6, "nu": 6, "eta_dot": 6, "v_current": 3, "u_applied": 8, "eta_meas_time": 6}
 
-# fmpy's C logger proxy keeps one Python callback for the whole process: every FMI 2.0 instance
-# registers the same function, which hands the message to its Plant by componentEnvironment.
-_PLANTS: dict[int, "Plant"] = {}
-_NEXT_ID = [1]
+# fmpy's C logger proxy keeps ONE Python callback for the whole process, whichever instance
+# registered it last: the callback here is permanent and routes by componentEnvironment through the
+# process-wide registry on fmpy.logging that the master's FmuSlave uses too
+# (uvcosim.cosim.slaves.fmi2_log, which this package may not import), so that each message reaches
+# its own instance whichever of the two callbacks the proxy holds.
+_REGISTRY = "uvcosim_fmi2_sinks"
+
+
+def _sinks() -> dict:
+    import fmpy.logging
+    return fmpy.logging.__dict__.setdefault(_REGISTRY, {})
 
 
 def _dispatch_log2(env, name, status, category, message):
-    plant = _PLANTS.get(int(env or 0))
-    if plant is not None:
-        plant.messages.append((int(status), category.decode(), message.decode()))
+    ref = _sinks().get(int(env or 0))
+    target = ref() if ref is not None else None
+    if target is not None:
+        target(int(status), category, message)
 
 
 _LOGGER2 = None
@@ -57,9 +66,8 @@ class Plant:
             global _LOGGER2
             if _LOGGER2 is None:
                 _LOGGER2 = fmi2CallbackLoggerTYPE(_dispatch_log2)
-            self._env_id = _NEXT_ID[0]
-            _NEXT_ID[0] += 1
-            _PLANTS[self._env_id] = self
+            self._env_id = id(self)
+            _sinks()[self._env_id] = weakref.WeakMethod(self._log2)
             cb = fmi2CallbackFunctions()
             cb.logger = _LOGGER2
             cb.componentEnvironment = ctypes.c_void_p(self._env_id)
@@ -85,6 +93,9 @@ class Plant:
             self.initialize()
 
     # -- logging -------------------------------------------------------------------------
+    def _log2(self, status, category, message):
+        self.messages.append((int(status), category.decode(), message.decode()))
+
     def _log3(self, env, status, category, message):
         self.messages.append((int(status), category.decode(), message.decode()))
 
@@ -178,7 +189,7 @@ class Plant:
         except Exception:
             pass
         self.fmu.freeInstance()
-        _PLANTS.pop(getattr(self, "_env_id", None), None)
+        _sinks().pop(getattr(self, "_env_id", None), None)
 
 
 def open_plant(fmi_version: int = 2, params: dict | None = None, **kwargs) -> Plant:

@@ -37,7 +37,6 @@ asks to end the simulation (FMI 2: doStep returns fmi2Discard and ``fmi2GetBoole
 """
 from __future__ import annotations
 
-import ctypes
 import hashlib
 import shutil
 from collections import deque
@@ -46,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from uvcosim.cosim.slaves import fmi2_log
 from uvcosim.cosim.slaves.fmu_exchange import FmuExchange
 from uvcosim.cosim.slaves.fmu_file import FEEDTHROUGH_TAG as FEEDTHROUGH_TAG  # re-exported
 from uvcosim.cosim.slaves.fmu_file import declares_feedthrough_without_step
@@ -274,21 +274,11 @@ class FmuSlave(FmuExchange, Slave):
         self._unzip_dir = fmpy.extract(str(self.path))
         md = self.md
         if self.fmi_version == 2:
-            from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                                   fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-            from fmpy import calloc, free
+            from fmpy.fmi2 import FMU2Slave
             self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzip_dir,
                                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
-            callbacks = fmi2CallbackFunctions()
-            callbacks.logger = fmi2CallbackLoggerTYPE(
-                lambda env, instance, status, category, message: self._log(status, category, message))
-            callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            try:  # fmpy's C shim formats printf-style arguments of the log message
-                from fmpy.logging import addLoggerProxy
-                addLoggerProxy(ctypes.byref(callbacks))
-            except Exception:
-                pass
+            # one process-wide logger callback (fmpy's C proxy keeps only one: fmi2_log)
+            callbacks, self._log_number = fmi2_log.callbacks(self._log)
             self._callbacks = callbacks  # keep the callbacks alive as long as the instance
             try:
                 self._fmu.instantiate(callbacks=callbacks, loggingOn=False)
@@ -360,5 +350,6 @@ class FmuSlave(FmuExchange, Slave):
             else:  # instantiate failed: nothing to free but the library
                 fmu.freeLibrary()
         finally:
+            fmi2_log.release(getattr(self, "_log_number", 0))  # after freeInstance: its messages still count
             if self._unzip_dir:
                 shutil.rmtree(self._unzip_dir, ignore_errors=True)
