@@ -7,6 +7,7 @@
 
 #include <math.h>
 #include <stdarg.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -408,8 +409,28 @@ static double delivered_thrust(const model_t *m, int j, const double *x)
     return uc;
 }
 
-/* Right-hand side: x_dot for x = [eta, nu, thrust] with the current vc (NED) and commanded u. */
-static void rhs(const model_t *m, const double *x, const double vc[3], double *xdot)
+/* tau = B u of the commanded (saturated) thrust, as rhs sums it: the same at every RK4 stage of a
+ * step when the thrusters have no lag (u is held over the step). */
+static void held_thrust_force(const model_t *m, double tau[6])
+{
+    const double *p = m->par.p;
+    double u_eff[NT];
+    int i, j;
+    for (j = 0; j < NT; j++) {
+        double uc = m->u_cmd[j];
+        if (m->par.pb[PB_thrust_saturation_enabled]) uc = fmax(-p[P_thrust_max], fmin(p[P_thrust_max], uc));
+        u_eff[j] = uc;
+    }
+    for (i = 0; i < 6; i++) {
+        double t = 0.0;
+        for (j = 0; j < NT; j++) t += p[P_B_tcm + i * NT + j] * u_eff[j];
+        tau[i] = t;
+    }
+}
+
+/* Right-hand side: x_dot for x = [eta, nu, thrust] with the current vc (NED) and commanded u;
+ * tau_held: B u from held_thrust_force (no thruster lag), or NULL (computed here). */
+static void rhs(const model_t *m, const double *x, const double vc[3], const double *tau_held, double *xdot)
 {
     const double *p = m->par.p;
     const double *eta = x, *nu = x + 6;
@@ -435,21 +456,28 @@ static void rhs(const model_t *m, const double *x, const double vc[3], double *x
     coriolis_times(m->M_RB, nu, crb);
     coriolis_times(m->M_A_sym, nu_r, ca);
 
-    for (j = 0; j < NT; j++) {
-        double uc = m->u_cmd[j];
-        if (m->par.pb[PB_thrust_saturation_enabled]) uc = fmax(-p[P_thrust_max], fmin(p[P_thrust_max], uc));
-        if (m->par.pb[PB_thruster_lag_enabled]) {
-            u_eff[j] = x[12 + j];
-            xdot[12 + j] = (uc - x[12 + j]) / p[P_thruster_time_constant];
-        } else {
-            u_eff[j] = uc;
-            xdot[12 + j] = 0.0;
+    if (tau_held) {
+        for (j = 0; j < NT; j++) xdot[12 + j] = 0.0;
+    } else {
+        for (j = 0; j < NT; j++) {
+            double uc = m->u_cmd[j];
+            if (m->par.pb[PB_thrust_saturation_enabled]) uc = fmax(-p[P_thrust_max], fmin(p[P_thrust_max], uc));
+            if (m->par.pb[PB_thruster_lag_enabled]) {
+                u_eff[j] = x[12 + j];
+                xdot[12 + j] = (uc - x[12 + j]) / p[P_thruster_time_constant];
+            } else {
+                u_eff[j] = uc;
+                xdot[12 + j] = 0.0;
+            }
         }
     }
 
     for (i = 0; i < 6; i++) {
         double tau = 0.0;
-        for (j = 0; j < NT; j++) tau += p[P_B_tcm + i * NT + j] * u_eff[j];
+        if (tau_held)
+            tau = tau_held[i];
+        else
+            for (j = 0; j < NT; j++) tau += p[P_B_tcm + i * NT + j] * u_eff[j];
         f[i] = tau - crb[i] - ca[i] - (p[P_D_lin + i] + p[P_D_quad + i] * fabs(nu_r[i])) * nu_r[i];
     }
     /* restoring forces g(eta), submerged body (Fossen eq. 4.6) */
@@ -467,9 +495,9 @@ static void rhs(const model_t *m, const double *x, const double vc[3], double *x
     }
 }
 
-static void compute_outputs(model_t *m)
+/* The outputs of the state d (m->dyn, or a step's result before it is committed). */
+static void compute_outputs_of(model_t *m, const model_dyn_t *d)
 {
-    const model_dyn_t *d = &m->dyn;
     double R[9];
     angles_t a;
     int i;
@@ -490,25 +518,27 @@ static void compute_outputs(model_t *m)
         }
 }
 
-/* Every output finite, else err names the first one that is not (0 or -1). */
-static int check_outputs(const model_t *m, char *err, size_t errlen)
+static void compute_outputs(model_t *m) { compute_outputs_of(m, &m->dyn); }
+
+/* Every output of the state d finite, else err names the first one that is not (0 or -1). */
+static int check_outputs_of(const model_t *m, const model_dyn_t *d, char *err, size_t errlen)
 {
     int i;
     for (i = 0; i < 6; i++) {
         const char *name = NULL;
         double v = 0.0;
-        if (!isfinite(m->dyn.x[i])) {
+        if (!isfinite(d->x[i])) {
             name = "eta";
-            v = m->dyn.x[i];
+            v = d->x[i];
         } else if (!isfinite(m->eta_meas[i])) {
             name = "eta_meas";
             v = m->eta_meas[i];
         } else if (!isfinite(m->eta_meas_time[i])) {
             name = "eta_meas_time";
             v = m->eta_meas_time[i];
-        } else if (!isfinite(m->dyn.x[6 + i])) {
+        } else if (!isfinite(d->x[6 + i])) {
             name = "nu";
-            v = m->dyn.x[6 + i];
+            v = d->x[6 + i];
         } else if (!isfinite(m->eta_dot[i])) {
             name = "eta_dot";
             v = m->eta_dot[i];
@@ -520,18 +550,21 @@ static int check_outputs(const model_t *m, char *err, size_t errlen)
             fail(err, errlen,
                  "output %s[%d] = %g at t = %.9g s is not finite (check the parameters; "
                  "value not delivered)",
-                 name, i + 1, v, m->t_start + 1e-9 * (double)m->dyn.t_ns);
+                 name, i + 1, v, m->t_start + 1e-9 * (double)d->t_ns);
             return -1;
         }
     }
     for (i = 0; i < NT; i++)
         if (!isfinite(m->u_applied[i])) {
             fail(err, errlen, "output u_applied[%d] = %g at t = %.9g s is not finite (value not delivered)", i + 1,
-                 m->u_applied[i], m->t_start + 1e-9 * (double)m->dyn.t_ns);
+                 m->u_applied[i], m->t_start + 1e-9 * (double)d->t_ns);
             return -1;
         }
     return 0;
 }
+
+static int check_outputs(const model_t *m, char *err, size_t errlen)
+{ return check_outputs_of(m, &m->dyn, err, errlen); }
 
 /* ------------------------------------------------------------------------------------------
  * initialisation
@@ -706,14 +739,32 @@ double model_time(const model_t *m) { return m->t_start + 1e-9 * (double)m->dyn.
  * ------------------------------------------------------------------------------------------ */
 static int64_t next_multiple(int64_t t, int64_t h) { return (t / h + 1) * h; }
 
+/* Is any pose channel sampled (sensor_period > 0)? Else a step never touches dyn.ch. */
+static int any_sampled(const model_t *m)
+{
+    int i;
+    for (i = 0; i < 6; i++)
+        if (m->sp_ns[i] > 0) return 1;
+    return 0;
+}
+
 int model_step(model_t *m, int64_t h_ns, char *err, size_t errlen)
 {
-    model_dyn_t d = m->dyn; /* work on a copy: commit only on success */
-    const int64_t t_end = d.t_ns + h_ns;
+    /* work on a copy, committed only on success: of the sensor channels too if one is sampled */
+    const size_t extent = any_sampled(m) ? sizeof(model_dyn_t) : offsetof(model_dyn_t, ch);
+    model_dyn_t d;
+    int64_t t_end;
     const int current_on = m->par.pb[PB_current_enabled];
-    double k1[MODEL_NX], k2[MODEL_NX], k3[MODEL_NX], k4[MODEL_NX], xs[MODEL_NX];
+    double k1[MODEL_NX], k2[MODEL_NX], k3[MODEL_NX], k4[MODEL_NX], xs[MODEL_NX], tau_held[6];
     double vc1[3] = { 0, 0, 0 }, vc2[3] = { 0, 0, 0 }, vc4[3] = { 0, 0, 0 };
+    const double *tau = NULL; /* B u, held over the step without thruster lag */
     int i;
+    memcpy(&d, &m->dyn, extent);
+    t_end = d.t_ns + h_ns;
+    if (!m->par.pb[PB_thruster_lag_enabled]) {
+        held_thrust_force(m, tau_held);
+        tau = tau_held;
+    }
 
     while (d.t_ns < t_end) {
         const int64_t t0 = d.t_ns;
@@ -739,13 +790,13 @@ int model_step(model_t *m, int64_t h_ns, char *err, size_t errlen)
             current_velocity(m, &d, (double)t1, vc4);
         }
         /* classical RK4 with the inputs held */
-        rhs(m, d.x, vc1, k1);
+        rhs(m, d.x, vc1, tau, k1);
         for (i = 0; i < MODEL_NX; i++) xs[i] = d.x[i] + 0.5 * dt * k1[i];
-        rhs(m, xs, vc2, k2);
+        rhs(m, xs, vc2, tau, k2);
         for (i = 0; i < MODEL_NX; i++) xs[i] = d.x[i] + 0.5 * dt * k2[i];
-        rhs(m, xs, vc2, k3);
+        rhs(m, xs, vc2, tau, k3);
         for (i = 0; i < MODEL_NX; i++) xs[i] = d.x[i] + dt * k3[i];
-        rhs(m, xs, vc4, k4);
+        rhs(m, xs, vc4, tau, k4);
         for (i = 0; i < MODEL_NX; i++) d.x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         d.t_ns = t1;
         for (i = 0; i < MODEL_NX; i++) /* stop at the first sub-step that leaves the finite numbers */
@@ -769,19 +820,16 @@ int model_step(model_t *m, int64_t h_ns, char *err, size_t errlen)
     if (check_pitch(m, d.x, "output eta[5] (pitch theta)", err, errlen)) return -1;
     if (current_on) current_advance(m, &d, t_end);
     if (m->par.pb[PB_noise_enabled]) noise_advance(m, &d, t_end);
-    { /* commit only if every output is finite */
-        const model_dyn_t before = m->dyn;
+    { /* commit only if every output is finite (the outputs of d first, the state d after) */
         double eta_dot[6], eta_meas[6], eta_meas_time[6], v_current[3], u_applied[NT];
         memcpy(eta_dot, m->eta_dot, sizeof(eta_dot));
         memcpy(eta_meas, m->eta_meas, sizeof(eta_meas));
         memcpy(eta_meas_time, m->eta_meas_time, sizeof(eta_meas_time));
         memcpy(v_current, m->v_current, sizeof(v_current));
         memcpy(u_applied, m->u_applied, sizeof(u_applied));
-        m->dyn = d;
-        compute_outputs(m);
+        compute_outputs_of(m, &d);
         for (i = 0; i < NT; i++) m->u_applied[i] = delivered_thrust(m, i, d.x);
-        if (check_outputs(m, err, errlen)) {
-            m->dyn = before;
+        if (check_outputs_of(m, &d, err, errlen)) {
             memcpy(m->eta_dot, eta_dot, sizeof(eta_dot));
             memcpy(m->eta_meas, eta_meas, sizeof(eta_meas));
             memcpy(m->eta_meas_time, eta_meas_time, sizeof(eta_meas_time));
@@ -789,6 +837,7 @@ int model_step(model_t *m, int64_t h_ns, char *err, size_t errlen)
             memcpy(m->u_applied, u_applied, sizeof(u_applied));
             return -1;
         }
+        memcpy(&m->dyn, &d, extent);
     }
     return 0;
 }

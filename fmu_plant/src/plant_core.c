@@ -142,6 +142,7 @@ static const double *plant_run(const model_t *m, unsigned vr, size_t n, int *inp
         { VR_ETA_DOT, 6, offsetof(model_t, eta_dot) },
         { VR_V_CURRENT, 3, offsetof(model_t, v_current) },
         { VR_U_APPLIED, MODEL_N_THRUSTERS, offsetof(model_t, u_applied) },
+        { VR_ETA_MEAS_TIME, 6, offsetof(model_t, eta_meas_time) },
         { VR_REAL_PARAM, MODEL_N_REAL_PARAMS, offsetof(model_t, par) + offsetof(model_params_t, p) },
     };
     size_t k;
