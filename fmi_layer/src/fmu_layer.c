@@ -286,9 +286,8 @@ static int check_arrays(fmu_instance_t *inst, const char *fn, size_t n, const vo
 }
 
 /* Outputs (and FMI 3's time) readable now? In initialisation mode they are computed on demand. */
-static int outputs_ready(fmu_instance_t *inst, const char *fn, int type, unsigned vr)
+static int outputs_ready_of(fmu_instance_t *inst, const char *fn, int cls, unsigned vr)
 {
-    const int cls = FMU_MODEL.var_class(type, vr);
     if (cls != FMU_VAR_OUTPUT) return 1;
     if (inst->f.fsm == FMU_S_INSTANTIATED) {
         snprintf(inst->err, sizeof(inst->err),
@@ -309,6 +308,9 @@ static int outputs_ready(fmu_instance_t *inst, const char *fn, int type, unsigne
     }
     return 1;
 }
+
+static int outputs_ready(fmu_instance_t *inst, const char *fn, int type, unsigned vr)
+{ return outputs_ready_of(inst, fn, FMU_MODEL.var_class(type, vr), vr); }
 
 /* A parameter may be set only before ExitInitializationMode; time and outputs never. */
 static int settable(fmu_instance_t *inst, const char *fn, int type, unsigned vr)
@@ -375,7 +377,7 @@ int fmu_get_real(fmu_instance_t *inst, const char *fn, const unsigned vr[], size
             const int cls = FMU_MODEL.var_class(FMU_TYPE_REAL, vr[i]);
             if (cls == FMU_VAR_INPUT || cls == FMU_VAR_OUTPUT || cls == FMU_VAR_PARAMETER) {
                 int done;
-                if (!outputs_ready(inst, fn, FMU_TYPE_REAL, vr[i])) return FMU_ERROR;
+                if (!outputs_ready_of(inst, fn, cls, vr[i])) return FMU_ERROR;
                 done = FMU_MODEL.get_real_block(inst->data, vr[i], len, v + i, inst->err, sizeof(inst->err));
                 if (done < 0) return fail(inst, fn);
                 if (done) {
