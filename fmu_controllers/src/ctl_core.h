@@ -29,6 +29,7 @@
 #define CTL_CORE_H
 
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -38,6 +39,14 @@
 #ifndef CTL_N_STRING_PARAMS
 #define CTL_N_STRING_PARAMS 0
 #define CTL_VR_STRING_PARAM 4001
+#endif
+
+/* The model file may name the first member of ctl_model_t that a step changes (the kernel's state
+ * after its parameters): a doStep keeps a copy of that part only, to restore it on failure. */
+#ifdef CTL_MUTABLE_FROM
+#define CTL_MUTABLE_OFFSET offsetof(ctl_model_t, CTL_MUTABLE_FROM)
+#else
+#define CTL_MUTABLE_OFFSET 0
 #endif
 
 /* Internal steps one doStep may take (RK4 sub-steps of the kernels): about 1 s of CPU. */
@@ -198,10 +207,13 @@ static int ctl_step(void *data, int64_t h_ns, char *err, size_t n)
     }
     t = ctl_now(d);
     {
-        /* on failure the data are those of the step's start (fmu_model.h) */
-        ctl_model_t before = d->m;
+        /* on failure the data are those of the step's start (fmu_model.h): what an advance may
+         * change is kept, from CTL_MUTABLE_FROM on (the parameters before it a step never writes) */
+        unsigned char before[sizeof(ctl_model_t) - CTL_MUTABLE_OFFSET];
+        unsigned char *mutable_part = (unsigned char *)&d->m + CTL_MUTABLE_OFFSET;
+        memcpy(before, mutable_part, sizeof(before));
         if (ctl_advance(d, t, (double)h_ns / 1e9, err, n)) {
-            d->m = before;
+            memcpy(mutable_part, before, sizeof(before));
             return -1;
         }
     }
