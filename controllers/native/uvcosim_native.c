@@ -9,6 +9,8 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <stdint.h>
+#include <string.h>
 
 #define NDOF UVN_NDOF
 #define NTHR UVN_NTHR
@@ -19,6 +21,52 @@ int uvn_sizeof_observer_params(void) { return (int)sizeof(uvn_observer_params); 
 int uvn_sizeof_controller_params(void) { return (int)sizeof(uvn_controller_params); }
 
 static double sign_of(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0); }
+
+/* x^(1/3) as pow(x, 1.0 / 3.0) for x in [2^-1000, 2^1000] (pow itself elsewhere): the cube root
+ * of x = f 2^e (f in [1, 2)) is 2^k cbrt(m) with e = 3k + rem, m = f 2^rem in [1, 8); cbrt(m) from
+ * a quadratic in f (relative error 1.3e-3), one Halley and one Newton step; then the factor
+ * x^-delta = 1 - delta ln x of the exponent's rounding (1.0 / 3.0 = 1/3 - delta, delta =
+ * 2^-54 / 3), with ln x = e ln 2 + (f - 1) to within 0.31 (a relative error under 6e-18). */
+static double root3(double x)
+{
+    static const double cbrt_2_rem[3] = { 1.0, 1.2599210498948732, 1.5874010519681994 };
+    uint64_t bits;
+    int64_t e, k, rem;
+    double f, m, r, r3, s, scale;
+    if (!(x >= 0x1p-1000 && x <= 0x1p1000)) return pow(x, 1.0 / 3.0);
+    memcpy(&bits, &x, sizeof(bits));
+    e = (int64_t)(bits >> 52) - 1023;
+    bits = (bits & 0x000fffffffffffffULL) | 0x3ff0000000000000ULL;
+    memcpy(&f, &bits, sizeof(f));
+    k = e >= 0 ? e / 3 : -((2 - e) / 3);
+    rem = e - 3 * k;
+    m = f * (double)(1 << rem);
+    r = (0.6263612094449078 + f * (0.4335581666053478 - f * 0.05863581082810847)) * cbrt_2_rem[rem];
+    r3 = r * r * r;
+    r = r * (r3 + 2.0 * m) / (2.0 * r3 + m); /* Halley: relative error ~1e-9 */
+    r = r - (r - m / (r * r)) / 3.0;         /* Newton: to the last bit or so */
+    bits = (uint64_t)(k + 1023) << 52;       /* 2^k, k in [-334, 334] */
+    memcpy(&scale, &bits, sizeof(scale));
+    s = r * scale;
+    return s - s * ((0x1p-54 / 3.0) * ((double)e * 0.6931471805599453 + (f - 1.0)));
+}
+
+/* pow(x, y) of x >= 0 (a magnitude) where a cheaper expression is as good: y = 0.5 is sqrt(x)
+ * (correctly rounded; glibc's pow(x, 0.5) differs from it by 1 ulp in about 1 input in 1,200),
+ * y = 1.5 is x sqrt(x) and y = 3 is x x x (two roundings) where the result is a normal number,
+ * y = 1.0 / 3.0 is root3; every other case is pow itself. Within 2.3e-16 of pow, relative
+ * (docs/speed.md, "Powers"; tests/test_kernel_powers.py bounds it over random and edge inputs). */
+static double power(double x, double y)
+{
+    if (y == 0.5) return sqrt(x);
+    if (y == 1.0 / 3.0) return root3(x);
+    if (y == 1.5 && x >= 1e-200 && x <= 1e200) return x * sqrt(x);
+    if (y == 3.0 && x >= 1e-100 && x <= 1e100) return x * x * x;
+    return pow(x, y);
+}
+
+/* x^3 of any sign, as pow(x, 3.0) within 2.3e-16 relative (see power). */
+static double cube(double x) { return x < 0.0 ? -power(-x, 3.0) : power(x, 3.0); }
 
 /* n = ceil(h / substep) equal sub-steps, as uvcosim.controllers.integration.substeps; 0 if h or substep
  * is bad or n would exceed UVN_MAX_SUBSTEPS (checked as a double, before the int conversion). */
@@ -94,10 +142,10 @@ static void observer_dof_rates(const uvn_observer_params *P, int i, const double
     double d1 = x1m - x1h;
     double mag = fabs(d1);
     double sgn = sign_of(d1);
-    double sig_alpha = sgn * pow(mag, P->alpha);
+    double sig_alpha = sgn * power(mag, P->alpha);
     double xi1 = P->k4 * q1;
     double xi2 = P->k6 * (d1 + q2);
-    double f1 = (P->k0 * q1 + P->k1 * sgn * pow(mag, P->g1) + P->k2 * d1 + P->k3 * sgn * pow(mag, P->g2) -
+    double f1 = (P->k0 * q1 + P->k1 * sgn * power(mag, P->g1) + P->k2 * d1 + P->k3 * sgn * power(mag, P->g2) -
                  pt * (P->a1 * xi1 * xi1 * cos(xi1) - 1.0));
     double f2 = f2_gain * sig_alpha + P->k5 * sgn - pt * (P->a2 * xi2 * xi2 * cos(xi2) - 1.0);
     rate[0] = T1 * x1h + x2h + L1 * d1 + f1;
@@ -216,11 +264,11 @@ static void prepare_dof(const uvn_controller_params *p, int i, double e1, double
         held->z = excess * excess * excess / 6.0;
     } else { /* backstepping.prepare_dof (54) */
         double sgn = sign_of(e1);
-        held->alpha = -p->T1[i] * x1m + xdd - p->b1 * e1 - p->b2 * sgn * pow(fabs(e1), p->bs_gamma1);
+        held->alpha = -p->T1[i] * x1m + xdd - p->b1 * e1 - p->b2 * sgn * power(fabs(e1), p->bs_gamma1);
         double excess = fabs(e1) - p->eps1[i];
         if (0.0 > excess) /* max(excess, 0.0) */
             excess = 0.0;
-        held->z = pow(excess, 3.0) / 6.0;
+        held->z = cube(excess) / 6.0;
     }
 }
 
@@ -229,7 +277,7 @@ static void performance_function(const uvn_controller_params *p, int i, double t
 {
     double decay = (p->rho_0[i] - p->rho_inf[i]) * exp(-p->mu_rho[i] * t);
     double base = decay + p->rho_inf[i] - p->eps1[i];
-    *rho = pow(base, 3.0) / 6.0;
+    *rho = cube(base) / 6.0;
     *rho_dot = -0.5 * p->mu_rho[i] * decay * base * base;
 }
 
@@ -252,8 +300,8 @@ static double alpha_dof(const uvn_controller_params *p, const held_dof *held, do
         g = p->guard * rho;
     double Cv = held->H2s / g;
     *C = Cv;
-    return held->base - (p->b1 - rho_dot / rho) * held->H1s / 3.0 - p->b2 * held->H1s * pow(held->z / g, p->l1) / 3.0 -
-           Cv;
+    return held->base - (p->b1 - rho_dot / rho) * held->H1s / 3.0 -
+           p->b2 * held->H1s * power(held->z / g, p->l1) / 3.0 - Cv;
 }
 
 /* alpha_c (and C, margin if non-NULL) of all DOFs at time t. */
@@ -315,22 +363,28 @@ int uvn_controller_evaluate_keep(const uvn_controller_params *p, double *state, 
     const double *x2c = state + UVN_CTL_X2C, *W = state + UVN_CTL_W;
     double Xi = state[UVN_CTL_XI];
     held_dof held[NDOF];
-    double alpha[NDOF], C[NDOF], margin[NDOF], phi[NRBF], F_hat[NDOF], v[NDOF], w[NDOF];
+    double alpha[NDOF], C[NDOF], margin[NDOF], phi[NRBF], F_hat[NDOF], v[NDOF], w[NDOF], th[NDOF];
+    double ww = 0.0;
     prepare_all(p, in, held);
     alpha_all(p, held, t, alpha, C, margin);
     rbf_phi(p, in, phi);
-    for (int i = 0; i < NDOF; i++) {
+    for (int i = 0; i < NDOF; i++) { /* F_hat = W Phi, and ||W||^2 in index order in the same pass */
         double s = 0.0;
-        for (int j = 0; j < NRBF; j++) s += W[i * NRBF + j] * phi[j];
+        for (int j = 0; j < NRBF; j++) {
+            double wij = W[i * NRBF + j];
+            s += wij * phi[j];
+            ww += wij * wij;
+        }
         F_hat[i] = s;
     }
     double ff_over_theta = p->ff / p->theta; /* s_ff dx2c/dt, D8 */
     for (int i = 0; i < NDOF; i++) {
         double T1 = p->T1[i], e2 = x2h[i] - x2c[i];
         double extra = 0.0; /* (55)'s -b4 sig(e2, gamma2), D9; none in (37) */
-        if (p->kind != 0) extra = -p->b4 * sign_of(e2) * pow(fabs(e2), p->bs_gamma2);
+        if (p->kind != 0) extra = -p->b4 * sign_of(e2) * power(fabs(e2), p->bs_gamma2);
+        th[i] = tanh(e2 / p->rho_b);
         v[i] = T1 * T1 * x1m[i] + T1 * x2h[i] + ff_over_theta * (alpha[i] - x2c[i]) - F_hat[i] - C[i] - p->b3 * e2 -
-               Xi * tanh(e2 / p->rho_b) + extra;
+               Xi * th[i] + extra;
     }
     if (j_inv_apply(x1m, v, w) != UVN_OK) return UVN_EPITCH;
     double usum = 0.0;
@@ -341,7 +395,7 @@ int uvn_controller_evaluate_keep(const uvn_controller_params *p, double *state, 
         usum += s;
     }
     if (!isfinite(usum)) return UVN_ENONFINITE;
-    double min_margin = margin[0], max_phi = phi[0], ww = 0.0;
+    double min_margin = margin[0], max_phi = phi[0];
     for (int i = 0; i < NDOF; i++) {
         out[8 + i] = F_hat[i];
         out[14 + i] = x1m[i] - x_d[i];
@@ -353,7 +407,6 @@ int uvn_controller_evaluate_keep(const uvn_controller_params *p, double *state, 
         state[UVN_CTL_VIOLATIONS] += 1.0;
         state[UVN_CTL_LAST_COUNTED] = t;
     }
-    for (int j = 0; j < NDOF * NRBF; j++) ww += W[j] * W[j];
     for (int j = 1; j < NRBF; j++)
         if (phi[j] > max_phi) max_phi = phi[j];
     out[26] = sqrt(ww);
@@ -362,7 +415,11 @@ int uvn_controller_evaluate_keep(const uvn_controller_params *p, double *state, 
     out[29] = max_phi;
     if (kept) {
         for (int j = 0; j < NRBF; j++) kept->phi[j] = phi[j];
-        for (int i = 0; i < NDOF; i++) kept->alpha[i] = alpha[i];
+        for (int i = 0; i < NDOF; i++) {
+            kept->alpha[i] = alpha[i];
+            kept->tanh_e2[i] = th[i];
+            kept->x2c[i] = x2c[i];
+        }
     }
     return UVN_OK;
 }
@@ -402,6 +459,8 @@ int uvn_controller_advance_kept(const uvn_controller_params *p, double *state, c
     double x = -p->beta1 * hs; /* rbf.rk4_linear_factors: RK4 of dc/dt = -beta1 c */
     double decay_factor = 1.0 + x * (1.0 + x * (0.5 + x * (1.0 / 6.0 + x / 24.0)));
     double c = 1.0, Xi = state[UVN_CTL_XI];
+    /* the evaluation's tanh(e2 / rho_b) for the first stage, if x2c is still the one it is of */
+    const double *th1 = kept && memcmp(kept->x2c, x2c, sizeof(kept->x2c)) == 0 ? kept->tanh_e2 : NULL;
     for (int k = 0; k < n; k++) {
         double ts = t + k * hs;
         for (int i = 0; i < NDOF; i++) a_start[i] = a_end[i];
@@ -422,7 +481,7 @@ int uvn_controller_advance_kept(const uvn_controller_params *p, double *state, c
             double e1s = x2h_i - x2c_i, e2s = x2h_i - y2, e3s = x2h_i - y3, e4s = x2h_i - y4;
             g[i] =
                 rk4_decay_step(g[i], p->beta1, p->Gamma1 * e1s, p->Gamma1 * e2s, p->Gamma1 * e3s, p->Gamma1 * e4s, hs);
-            r1 += e1s * tanh(e1s / p->rho_b);
+            r1 += e1s * (k == 0 && th1 ? th1[i] : tanh(e1s / p->rho_b));
             r2 += e2s * tanh(e2s / p->rho_b);
             r3 += e3s * tanh(e3s / p->rho_b);
             r4 += e4s * tanh(e4s / p->rho_b);

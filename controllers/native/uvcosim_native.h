@@ -88,7 +88,7 @@ int uvn_controller_evaluate(const uvn_controller_params *p, double *state, const
 int uvn_controller_advance(const uvn_controller_params *p, double *state, const double *in, double t, double h);
 
 /* What an evaluation at t computes that the step from t needs again with the same inputs: Phi
- * (35) and alpha_c(t). uvn_controller_evaluate_keep is uvn_controller_evaluate that also fills
+ * (35), alpha_c(t) and tanh(e2 / rho_b). uvn_controller_evaluate_keep is uvn_controller_evaluate that also fills
  * `kept` (when it returns UVN_OK); uvn_controller_advance_kept is uvn_controller_advance that
  * takes them from `kept` instead of computing them again (NULL: it computes them). The caller
  * passes `kept` only for the same params, inputs and t: the results are then bit for bit those
@@ -96,6 +96,9 @@ int uvn_controller_advance(const uvn_controller_params *p, double *state, const 
 typedef struct {
     double phi[UVN_NRBF];
     double alpha[UVN_NDOF];
+    /* tanh(e2 / rho_b) of (37) at t, e2 = x2_hat - x2c, and the x2c it is of: the step's first RK4
+     * stage uses it again if the state x2c is still that (bit for bit) */
+    double tanh_e2[UVN_NDOF], x2c[UVN_NDOF];
 } uvn_controller_kept;
 
 int uvn_controller_evaluate_keep(const uvn_controller_params *p, double *state, const double *in, double *out, double t,
