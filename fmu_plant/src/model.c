@@ -175,9 +175,7 @@ static int invert6(const double *A, double *Ainv)
  * ------------------------------------------------------------------------------------------ */
 /* The sines and cosines of the Euler angles (and tan(theta)), computed once per pose: R, T and
  * g(eta) all use them (libm's sin/cos may set errno, so the compiler does not merge the calls). */
-typedef struct {
-    double sph, cph, sth, cth, sps, cps, tth;
-} angles_t;
+typedef model_angles_t angles_t;
 
 static void angles_of(const double *eta, angles_t *a)
 {
@@ -429,8 +427,10 @@ static void held_thrust_force(const model_t *m, double tau[6])
 }
 
 /* Right-hand side: x_dot for x = [eta, nu, thrust] with the current vc (NED) and commanded u;
- * tau_held: B u from held_thrust_force (no thruster lag), or NULL (computed here). */
-static void rhs(const model_t *m, const double *x, const double vc[3], const double *tau_held, double *xdot)
+ * tau_held: B u from held_thrust_force (no thruster lag), or NULL (computed here); known: the
+ * angles of x's pose if they are at hand, or NULL. */
+static void rhs(const model_t *m, const double *x, const double vc[3], const double *tau_held, const angles_t *known,
+                double *xdot)
 {
     const double *p = m->par.p;
     const double *eta = x, *nu = x + 6;
@@ -441,7 +441,10 @@ static void rhs(const model_t *m, const double *x, const double vc[3], const dou
     double sph, cph, sth, cth;
     int i, j;
 
-    angles_of(eta, &a);
+    if (known) /* those of this pose, computed with the outputs (model_t.angles) */
+        a = *known;
+    else
+        angles_of(eta, &a);
     sph = a.sph;
     cph = a.cph;
     sth = a.sth;
@@ -495,16 +498,19 @@ static void rhs(const model_t *m, const double *x, const double vc[3], const dou
     }
 }
 
-/* The outputs of the state d (m->dyn, or a step's result before it is committed). */
-static void compute_outputs_of(model_t *m, const model_dyn_t *d)
+/* The outputs of the state d (m->dyn, or a step's result before it is committed), and the angles'
+ * trigonometry; vc_now: the current velocity at d's time if the step computed it with d's current
+ * state, else NULL. */
+static void compute_outputs_of(model_t *m, const model_dyn_t *d, const double *vc_now)
 {
     double R[9];
-    angles_t a;
     int i;
-    angles_of(d->x, &a);
-    rotation_of(&a, R);
-    kinematics(&a, d->x + 6, R, m->eta_dot);
-    if (m->par.pb[PB_current_enabled])
+    angles_of(d->x, &m->angles);
+    rotation_of(&m->angles, R);
+    kinematics(&m->angles, d->x + 6, R, m->eta_dot);
+    if (m->par.pb[PB_current_enabled] && vc_now)
+        memcpy(m->v_current, vc_now, sizeof(m->v_current));
+    else if (m->par.pb[PB_current_enabled])
         current_velocity(m, d, (double)d->t_ns, m->v_current);
     else
         m->v_current[0] = m->v_current[1] = m->v_current[2] = 0.0;
@@ -518,12 +524,18 @@ static void compute_outputs_of(model_t *m, const model_dyn_t *d)
         }
 }
 
-static void compute_outputs(model_t *m) { compute_outputs_of(m, &m->dyn); }
+static void compute_outputs(model_t *m) { compute_outputs_of(m, &m->dyn, NULL); }
 
 /* Every output of the state d finite, else err names the first one that is not (0 or -1). */
 static int check_outputs_of(const model_t *m, const model_dyn_t *d, char *err, size_t errlen)
 {
-    int i;
+    int i, bad = 0;
+    for (i = 0; i < 6; i++) /* all finite, the common case: one pass without branches */
+        bad |= !isfinite(d->x[i]) | !isfinite(m->eta_meas[i]) | !isfinite(m->eta_meas_time[i]) |
+               !isfinite(d->x[6 + i]) | !isfinite(m->eta_dot[i]);
+    for (i = 0; i < 3; i++) bad |= !isfinite(m->v_current[i]);
+    for (i = 0; i < NT; i++) bad |= !isfinite(m->u_applied[i]);
+    if (!bad) return 0;
     for (i = 0; i < 6; i++) {
         const char *name = NULL;
         double v = 0.0;
@@ -757,8 +769,9 @@ int model_step(model_t *m, int64_t h_ns, char *err, size_t errlen)
     const int current_on = m->par.pb[PB_current_enabled];
     double k1[MODEL_NX], k2[MODEL_NX], k3[MODEL_NX], k4[MODEL_NX], xs[MODEL_NX], tau_held[6];
     double vc1[3] = { 0, 0, 0 }, vc2[3] = { 0, 0, 0 }, vc4[3] = { 0, 0, 0 };
-    const double *tau = NULL; /* B u, held over the step without thruster lag */
-    int i;
+    const double *tau = NULL;     /* B u, held over the step without thruster lag */
+    int64_t kV4 = -1, jdir4 = -1; /* the current's grid counters vc4 was computed with */
+    int i, first = 1;
     memcpy(&d, &m->dyn, extent);
     t_end = d.t_ns + h_ns;
     if (!m->par.pb[PB_thruster_lag_enabled]) {
@@ -784,19 +797,26 @@ int model_step(model_t *m, int64_t h_ns, char *err, size_t errlen)
         dt = 1e-9 * (double)(t1 - t0);
         if (check_pitch(m, d.x, "output eta[5] (pitch theta)", err, errlen)) return -1;
         if (current_on) {
+            const int64_t kV0 = d.kV, jdir0 = d.jdir;
             current_advance(m, &d, t0);
-            current_velocity(m, &d, (double)t0, vc1);
+            if (first && d.kV == kV0 && d.jdir == jdir0) /* the output v_current is of this time and current */
+                memcpy(vc1, m->v_current, sizeof(vc1));
+            else
+                current_velocity(m, &d, (double)t0, vc1);
             current_velocity(m, &d, 0.5 * ((double)t0 + (double)t1), vc2);
             current_velocity(m, &d, (double)t1, vc4);
+            kV4 = d.kV;
+            jdir4 = d.jdir;
         }
-        /* classical RK4 with the inputs held */
-        rhs(m, d.x, vc1, tau, k1);
+        /* classical RK4 with the inputs held; the first stage of the step at the outputs' pose */
+        rhs(m, d.x, vc1, tau, first ? &m->angles : NULL, k1);
+        first = 0;
         for (i = 0; i < MODEL_NX; i++) xs[i] = d.x[i] + 0.5 * dt * k1[i];
-        rhs(m, xs, vc2, tau, k2);
+        rhs(m, xs, vc2, tau, NULL, k2);
         for (i = 0; i < MODEL_NX; i++) xs[i] = d.x[i] + 0.5 * dt * k2[i];
-        rhs(m, xs, vc2, tau, k3);
+        rhs(m, xs, vc2, tau, NULL, k3);
         for (i = 0; i < MODEL_NX; i++) xs[i] = d.x[i] + dt * k3[i];
-        rhs(m, xs, vc4, tau, k4);
+        rhs(m, xs, vc4, tau, NULL, k4);
         for (i = 0; i < MODEL_NX; i++) d.x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         d.t_ns = t1;
         for (i = 0; i < MODEL_NX; i++) /* stop at the first sub-step that leaves the finite numbers */
@@ -822,12 +842,13 @@ int model_step(model_t *m, int64_t h_ns, char *err, size_t errlen)
     if (m->par.pb[PB_noise_enabled]) noise_advance(m, &d, t_end);
     { /* commit only if every output is finite (the outputs of d first, the state d after) */
         double eta_dot[6], eta_meas[6], eta_meas_time[6], v_current[3], u_applied[NT];
+        const angles_t angles = m->angles;
         memcpy(eta_dot, m->eta_dot, sizeof(eta_dot));
         memcpy(eta_meas, m->eta_meas, sizeof(eta_meas));
         memcpy(eta_meas_time, m->eta_meas_time, sizeof(eta_meas_time));
         memcpy(v_current, m->v_current, sizeof(v_current));
         memcpy(u_applied, m->u_applied, sizeof(u_applied));
-        compute_outputs_of(m, &d);
+        compute_outputs_of(m, &d, current_on && d.kV == kV4 && d.jdir == jdir4 ? vc4 : NULL);
         for (i = 0; i < NT; i++) m->u_applied[i] = delivered_thrust(m, i, d.x);
         if (check_outputs_of(m, &d, err, errlen)) {
             memcpy(m->eta_dot, eta_dot, sizeof(eta_dot));
@@ -835,6 +856,7 @@ int model_step(model_t *m, int64_t h_ns, char *err, size_t errlen)
             memcpy(m->eta_meas_time, eta_meas_time, sizeof(eta_meas_time));
             memcpy(m->v_current, v_current, sizeof(v_current));
             memcpy(m->u_applied, u_applied, sizeof(u_applied));
+            m->angles = angles;
             return -1;
         }
         memcpy(&m->dyn, &d, extent);
@@ -1014,8 +1036,9 @@ int model_validate(const model_t *m, int initialized, char *err, size_t errlen)
         if (memcmp(ref.eta_dot, m->eta_dot, sizeof(m->eta_dot)) ||
             memcmp(ref.eta_meas, m->eta_meas, sizeof(m->eta_meas)) ||
             memcmp(ref.eta_meas_time, m->eta_meas_time, sizeof(m->eta_meas_time)) ||
-            memcmp(ref.v_current, m->v_current, sizeof(m->v_current))) {
-            fail(err, errlen, "the outputs differ from those of the state");
+            memcmp(ref.v_current, m->v_current, sizeof(m->v_current)) ||
+            memcmp(&ref.angles, &m->angles, sizeof(m->angles))) {
+            fail(err, errlen, "the outputs (or the trigonometry of the pose) differ from those of the state");
             return -1;
         }
         for (k = 0; k < NT; k++) { /* the delivered thrust: the lag state, or a saturated command */

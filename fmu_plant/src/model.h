@@ -20,7 +20,7 @@
 #include "rexrov_vars.h"
 
 /* Version of the model_t layout in serialised FMU states: bump when model_t changes. */
-#define MODEL_LAYOUT_VERSION 5u
+#define MODEL_LAYOUT_VERSION 6u
 
 #define MODEL_NX      (12 + MODEL_N_THRUSTERS) /* eta(6), nu(6), delivered thrust(8) */
 #define MODEL_ERR_LEN 512
@@ -63,6 +63,11 @@ typedef struct {
     int has_spare; /* the polar method makes pairs: the second one is kept here */
     double spare;
 } model_rng_t;
+
+/* The sines and cosines of the Euler angles (and tan(theta)) of one pose. */
+typedef struct {
+    double sph, cph, sth, cth, sps, cps, tth;
+} model_angles_t;
 
 /* What the importer sets. */
 typedef struct {
@@ -107,6 +112,9 @@ typedef struct {
      * saturation and lag), a function of the state and the inputs held over that step only */
     double eta_dot[6], eta_meas[6], v_current[3], u_applied[MODEL_N_THRUSTERS];
     double eta_meas_time[6]; /* absolute time of the sample each eta_meas channel holds, s */
+    /* sin, cos of the Euler angles of dyn.x and tan(theta), computed with the outputs: the next
+     * step's first RK4 stage is at that pose (model_validate checks them like the outputs) */
+    model_angles_t angles;
 } model_t;
 
 /* Parameters to the defaults of rexrov_vars.h; state zero; u = 0. */
