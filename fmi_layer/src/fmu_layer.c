@@ -151,6 +151,7 @@ int fmu_layer_init(fmu_instance_t *inst, int fmi_version, const char *name, int 
     inst->fmi_version = fmi_version;
     inst->logging_on = logging_on ? 1 : 0;
     snprintf(inst->name, sizeof(inst->name), "%s", name ? name : "");
+    inst->get_runs.n = 0;
     inst->data = inst->alloc(inst->env, FMU_MODEL.data_size);
     if (!inst->data) return -1;
     if (FMU_MODEL.n_strings) {
@@ -312,6 +313,12 @@ static int outputs_ready_of(fmu_instance_t *inst, const char *fn, int cls, unsig
 static int outputs_ready(fmu_instance_t *inst, const char *fn, int type, unsigned vr)
 { return outputs_ready_of(inst, fn, FMU_MODEL.var_class(type, vr), vr); }
 
+/* outputs_ready_of without a call in the common case (not an output, or outputs computed). */
+#define OUTPUTS_READY(inst, fn, cls, vr)                                                         \
+    ((cls) != FMU_VAR_OUTPUT || ((inst)->f.outputs_valid && (inst)->f.fsm != FMU_S_INSTANTIATED) \
+         ? 1                                                                                     \
+         : outputs_ready_of(inst, fn, cls, vr))
+
 /* A parameter may be set only before ExitInitializationMode; time and outputs never. */
 static int settable(fmu_instance_t *inst, const char *fn, int type, unsigned vr)
 {
@@ -345,6 +352,29 @@ static size_t run_length(const unsigned vr[], size_t n)
     return k;
 }
 
+/* The runs of vr[0 .. n-1] (run_length; each of length 1 without a block function of the core)
+ * with the class of each run's first value reference, from the cache if vr is the array it holds,
+ * else computed and kept; NULL if the array is too long or has too many runs to be kept. */
+static const fmu_runs_t *runs_of(fmu_runs_t *c, const unsigned vr[], size_t n, int blocks)
+{
+    size_t i = 0;
+    if (n == 0 || n > FMU_RUNS_MAX_VRS) return NULL;
+    if (c->n == n && memcmp(c->vr, vr, n * sizeof(unsigned)) == 0) return c;
+    c->n = 0;
+    c->n_runs = 0;
+    while (i < n) {
+        const size_t len = blocks ? run_length(vr + i, n - i) : 1;
+        if (c->n_runs == FMU_RUNS_MAX) return NULL;
+        c->len[c->n_runs] = (uint32_t)len;
+        c->cls[c->n_runs] = FMU_MODEL.var_class(FMU_TYPE_REAL, vr[i]);
+        c->n_runs++;
+        i += len;
+    }
+    memcpy(c->vr, vr, n * sizeof(unsigned));
+    c->n = n;
+    return c;
+}
+
 /* One Real variable, as get_real of the model core (time, outputs on demand, the classes). */
 static int get_one_real(fmu_instance_t *inst, const char *fn, unsigned vr, double *v)
 {
@@ -369,15 +399,18 @@ static int get_one_real(fmu_instance_t *inst, const char *fn, unsigned vr, doubl
  * class check for the run), else variable by variable: the same values, errors at the same place. */
 int fmu_get_real(fmu_instance_t *inst, const char *fn, const unsigned vr[], size_t n, double v[])
 {
-    size_t i = 0, k;
+    size_t i = 0, k, r = 0;
+    const fmu_runs_t *runs;
     if (!legal(inst, fn, FMU_CALL_GET) || !check_arrays(inst, fn, n, vr, v)) return FMU_ERROR;
+    runs = runs_of(&inst->get_runs, vr, n, FMU_MODEL.get_real_block != NULL);
     while (i < n) {
-        const size_t len = FMU_MODEL.get_real_block ? run_length(vr + i, n - i) : 1;
+        const size_t len = runs ? runs->len[r] : FMU_MODEL.get_real_block ? run_length(vr + i, n - i) : 1;
+        r++;
         if (len > 1) {
-            const int cls = FMU_MODEL.var_class(FMU_TYPE_REAL, vr[i]);
+            const int cls = runs ? runs->cls[r - 1] : FMU_MODEL.var_class(FMU_TYPE_REAL, vr[i]);
             if (cls == FMU_VAR_INPUT || cls == FMU_VAR_OUTPUT || cls == FMU_VAR_PARAMETER) {
                 int done;
-                if (!outputs_ready_of(inst, fn, cls, vr[i])) return FMU_ERROR;
+                if (!OUTPUTS_READY(inst, fn, cls, vr[i])) return FMU_ERROR;
                 done = FMU_MODEL.get_real_block(inst->data, vr[i], len, v + i, inst->err, sizeof(inst->err));
                 if (done < 0) return fail(inst, fn);
                 if (done) {

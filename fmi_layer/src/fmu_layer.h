@@ -59,6 +59,19 @@ typedef struct {
     size_t size;      /* bytes of snapshot */
 } fmu_state_entry_t;
 
+/* The runs of consecutive value references of the last Real get array and the class of each
+ * run's first one: a host reads its outputs with the same array at every step, and the split (a
+ * function of the value references and the model's fixed table only) is made once (fmu_layer.c).
+ * Not for sets: a host sets each connection's inputs with an array of its own. */
+#define FMU_RUNS_MAX_VRS 256
+#define FMU_RUNS_MAX     64
+typedef struct {
+    size_t n, n_runs; /* n = 0: nothing kept */
+    unsigned vr[FMU_RUNS_MAX_VRS];
+    uint32_t len[FMU_RUNS_MAX];
+    int32_t cls[FMU_RUNS_MAX];
+} fmu_runs_t;
+
 struct fmu_instance;
 typedef void (*fmu_log_fn)(struct fmu_instance *inst, int level, const char *category, const char *message);
 typedef void *(*fmu_alloc_fn)(void *env, size_t size); /* zeroed memory */
@@ -80,6 +93,7 @@ typedef struct fmu_instance {
     size_t n_states, cap_states;
     char name[128];
     char err[640];
+    fmu_runs_t get_runs; /* of fmu_get_real */
 } fmu_instance_t;
 
 /* Log (errors and warnings always; OK-level messages only with logging on). */
