@@ -29,26 +29,25 @@ static double sign_of(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0);
  * 2^-54 / 3), with ln x = e ln 2 + (f - 1) to within 0.31 (a relative error under 6e-18). */
 static double root3(double x)
 {
-    static const double cbrt_2_rem[3] = { 1.0, 1.2599210498948732, 1.5874010519681994 };
-    uint64_t bits;
-    int64_t e, k, rem;
+    static const double two_rem[3] = { 1.0, 2.0, 4.0 }, cbrt_2_rem[3] = { 1.0, 1.2599210498948732, 1.5874010519681994 };
+    uint64_t bits, biased, kb, rem;
     double f, m, r, r3, s, scale;
     if (!(x >= 0x1p-1000 && x <= 0x1p1000)) return pow(x, 1.0 / 3.0);
     memcpy(&bits, &x, sizeof(bits));
-    e = (int64_t)(bits >> 52) - 1023;
+    biased = bits >> 52; /* e + 1023, in [23, 2023] here */
     bits = (bits & 0x000fffffffffffffULL) | 0x3ff0000000000000ULL;
     memcpy(&f, &bits, sizeof(f));
-    k = e >= 0 ? e / 3 : -((2 - e) / 3);
-    rem = e - 3 * k;
-    m = f * (double)(1 << rem);
+    kb = (biased + 2046) / 3; /* e + 3069 = 3 (k + 1023) + rem */
+    rem = biased + 2046 - 3 * kb;
+    m = f * two_rem[rem];
     r = (0.6263612094449078 + f * (0.4335581666053478 - f * 0.05863581082810847)) * cbrt_2_rem[rem];
     r3 = r * r * r;
     r = r * (r3 + 2.0 * m) / (2.0 * r3 + m); /* Halley: relative error ~1e-9 */
     r = r - (r - m / (r * r)) / 3.0;         /* Newton: to the last bit or so */
-    bits = (uint64_t)(k + 1023) << 52;       /* 2^k, k in [-334, 334] */
+    bits = kb << 52;                         /* 2^k */
     memcpy(&scale, &bits, sizeof(scale));
     s = r * scale;
-    return s - s * ((0x1p-54 / 3.0) * ((double)e * 0.6931471805599453 + (f - 1.0)));
+    return s - s * ((0x1p-54 / 3.0) * ((double)((int64_t)biased - 1023) * 0.6931471805599453 + (f - 1.0)));
 }
 
 /* pow(x, y) of x >= 0 (a magnitude) where a cheaper expression is as good: y = 0.5 is sqrt(x)
@@ -56,7 +55,7 @@ static double root3(double x)
  * y = 1.5 is x sqrt(x) and y = 3 is x x x (two roundings) where the result is a normal number,
  * y = 1.0 / 3.0 is root3; every other case is pow itself. Within 2.3e-16 of pow, relative
  * (docs/speed.md, "Powers"; tests/test_kernel_powers.py bounds it over random and edge inputs). */
-static double power(double x, double y)
+static inline double power(double x, double y)
 {
     if (y == 0.5) return sqrt(x);
     if (y == 1.0 / 3.0) return root3(x);
@@ -66,7 +65,7 @@ static double power(double x, double y)
 }
 
 /* x^3 of any sign, as pow(x, 3.0) within 2.3e-16 relative (see power). */
-static double cube(double x) { return x < 0.0 ? -power(-x, 3.0) : power(x, 3.0); }
+static inline double cube(double x) { return x < 0.0 ? -power(-x, 3.0) : power(x, 3.0); }
 
 /* n = ceil(h / substep) equal sub-steps, as uvcosim.controllers.integration.substeps; 0 if h or substep
  * is bad or n would exceed UVN_MAX_SUBSTEPS (checked as a double, before the int conversion). */
@@ -134,8 +133,8 @@ static int j_apply_trig(const uvn_observer_kept *g, const double *vec, double *o
 /* ------------------------------------------------------------------------------------------ */
 
 /* d/dt (x1_hat, x2_hat, q1, q2) of DOF i, nussbaum_observer.observer_dof_rates. */
-static void observer_dof_rates(const uvn_observer_params *P, int i, const double *y, double x1m, double drive,
-                               double pt, double *rate)
+static inline void observer_dof_rates(const uvn_observer_params *P, int i, const double *y, double x1m, double drive,
+                                      double pt, double *rate)
 {
     double T1 = P->T1[i], L1 = P->L1[i], L2 = P->L2[i], f2_gain = P->f2_gain[i];
     double x1h = y[0], x2h = y[1], q1 = y[2], q2 = y[3];
@@ -198,7 +197,7 @@ int uvn_observer_advance_kept(const uvn_observer_params *p, double *state, const
                               const uvn_observer_kept *kept)
 {
     const double *x1m = in, *u = in + NDOF, *F_hat = in + NDOF + NTHR;
-    double body[NDOF], drive[NDOF], hs = 0.0;
+    double body[NDOF], drive[NDOF], hs = 0.0, next[UVN_OBS_STATE_SIZE];
     uvn_observer_kept g;
     int n = substep_count(h, p->substep, &hs);
     if (n == 0) return UVN_ESTEP;
@@ -215,6 +214,7 @@ int uvn_observer_advance_kept(const uvn_observer_params *p, double *state, const
     if (p->share_W)
         for (int i = 0; i < NDOF; i++) drive[i] += F_hat[i];
     double ha = 0.5 * hs, w = hs / 6.0;
+    for (int j = 0; j < UVN_OBS_STATE_SIZE; j++) next[j] = state[j]; /* state is written only on success */
     for (int k = 0; k < n; k++) {
         double ts = t + k * hs;
         /* p(t) at the RK4 stage points: the only time-varying quantity inside the step */
@@ -222,7 +222,7 @@ int uvn_observer_advance_kept(const uvn_observer_params *p, double *state, const
         double p_mid = p->p0 + tanh((ts + 0.5 * hs) / p->p_tau);
         double p_end = p->p0 + tanh((ts + hs) / p->p_tau);
         for (int i = 0; i < NDOF; i++) {
-            double *y = state + 4 * i, r1[4], r2[4], r3[4], r4[4], ys[4];
+            double *y = next + 4 * i, r1[4], r2[4], r3[4], r4[4], ys[4];
             observer_dof_rates(p, i, y, x1m[i], drive[i], p_start, r1);
             for (int c = 0; c < 4; c++) ys[c] = y[c] + ha * r1[c];
             observer_dof_rates(p, i, ys, x1m[i], drive[i], p_mid, r2);
@@ -234,7 +234,8 @@ int uvn_observer_advance_kept(const uvn_observer_params *p, double *state, const
         }
     }
     for (int j = 0; j < UVN_OBS_STATE_SIZE; j++)
-        if (!isfinite(state[j])) return UVN_ENONFINITE;
+        if (!isfinite(next[j])) return UVN_ENONFINITE;
+    for (int j = 0; j < UVN_OBS_STATE_SIZE; j++) state[j] = next[j];
     return UVN_OK;
 }
 
@@ -247,6 +248,7 @@ typedef struct {
     double H1s, H2s, z, base; /* region: H1 sign(e1), H2 sign(e1), z = H3, x_d_dot - T1 eta_meas */
     double alpha;             /* backstepping: alpha_c of (54) */
 } held_dof;
+typedef char held_fits_kept[sizeof(held_dof) * NDOF == sizeof(((uvn_controller_kept *)0)->held) ? 1 : -1];
 
 static void prepare_dof(const uvn_controller_params *p, int i, double e1, double x1m, double xdd, held_dof *held)
 {
@@ -420,6 +422,7 @@ int uvn_controller_evaluate_keep(const uvn_controller_params *p, double *state, 
             kept->tanh_e2[i] = th[i];
             kept->x2c[i] = x2c[i];
         }
+        memcpy(kept->held, held, sizeof(kept->held));
     }
     return UVN_OK;
 }
@@ -441,17 +444,18 @@ int uvn_controller_advance_kept(const uvn_controller_params *p, double *state, c
                                 const uvn_controller_kept *kept)
 {
     const double *x2h = in + 12;
-    double *x2c = state + UVN_CTL_X2C, *W = state + UVN_CTL_W;
-    double hs = 0.0;
+    double *W = state + UVN_CTL_W;
+    double x2c[NDOF], hs = 0.0; /* the state is written only on success */
     int n = substep_count(h, p->substep, &hs);
     if (n == 0) return UVN_ESTEP;
     held_dof held[NDOF];
     double phi[NRBF], a_start[NDOF], a_mid[NDOF], a_end[NDOF], g[NDOF] = { 0.0 };
-    prepare_all(p, in, held);
     if (kept) { /* the evaluation at t with these inputs computed them */
+        memcpy(held, kept->held, sizeof(kept->held));
         for (int j = 0; j < NRBF; j++) phi[j] = kept->phi[j];
         for (int i = 0; i < NDOF; i++) a_end[i] = kept->alpha[i];
     } else {
+        prepare_all(p, in, held);
         rbf_phi(p, in, phi); /* constant over the step: its inputs are held */
         alpha_all(p, held, t, a_end, NULL, NULL);
     }
@@ -459,6 +463,7 @@ int uvn_controller_advance_kept(const uvn_controller_params *p, double *state, c
     double x = -p->beta1 * hs; /* rbf.rk4_linear_factors: RK4 of dc/dt = -beta1 c */
     double decay_factor = 1.0 + x * (1.0 + x * (0.5 + x * (1.0 / 6.0 + x / 24.0)));
     double c = 1.0, Xi = state[UVN_CTL_XI];
+    for (int i = 0; i < NDOF; i++) x2c[i] = state[UVN_CTL_X2C + i];
     /* the evaluation's tanh(e2 / rho_b) for the first stage, if x2c is still the one it is of */
     const double *th1 = kept && memcmp(kept->x2c, x2c, sizeof(kept->x2c)) == 0 ? kept->tanh_e2 : NULL;
     for (int k = 0; k < n; k++) {
@@ -489,16 +494,17 @@ int uvn_controller_advance_kept(const uvn_controller_params *p, double *state, c
         Xi = rk4_decay_step(Xi, p->beta2, p->Gamma2 * r1, p->Gamma2 * r2, p->Gamma2 * r3, p->Gamma2 * r4, hs);
         c *= decay_factor;
     }
+    if (!isfinite(Xi)) return UVN_ENONFINITE;
+    for (int i = 0; i < NDOF; i++)
+        if (!isfinite(x2c[i])) return UVN_ENONFINITE;
     /* (38) exactly: W_hat = c W_hat(t) + g Phi^T (family module docstring) */
     for (int i = 0; i < NDOF; i++)
         for (int j = 0; j < NRBF; j++) {
             double scaled = W[i * NRBF + j] * c;
             W[i * NRBF + j] = scaled + g[i] * phi[j];
         }
+    for (int i = 0; i < NDOF; i++) state[UVN_CTL_X2C + i] = x2c[i];
     state[UVN_CTL_XI] = Xi;
-    if (!isfinite(Xi)) return UVN_ENONFINITE;
-    for (int i = 0; i < NDOF; i++)
-        if (!isfinite(x2c[i])) return UVN_ENONFINITE;
     return UVN_OK;
 }
 
@@ -512,7 +518,13 @@ void uvn_trajectory_evaluate(const double *offset, const double *amp, const doub
         double s = 0.0, sd = 0.0;
         for (int k = 0; k < n_terms; k++) {
             double arg = omega[i * n_terms + k] * t + phase[i * n_terms + k];
-            double term = amp[i * n_terms + k] * sin(arg), dterm = amp_omega[i * n_terms + k] * cos(arg);
+            /* sin(+-0) = +-0 and cos(+-0) = 1 exactly: an axis without this term (omega = phase = 0) */
+            double sin_arg = arg, cos_arg = 1.0;
+            if (arg != 0.0) {
+                sin_arg = sin(arg);
+                cos_arg = cos(arg);
+            }
+            double term = amp[i * n_terms + k] * sin_arg, dterm = amp_omega[i * n_terms + k] * cos_arg;
             s = k == 0 ? term : s + term; /* numpy's sum starts from the first term, not from 0 */
             sd = k == 0 ? dterm : sd + dterm;
         }

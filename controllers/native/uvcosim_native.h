@@ -79,6 +79,8 @@ int uvn_abi_version(void);
 int uvn_sizeof_observer_params(void);
 int uvn_sizeof_controller_params(void);
 
+/* The advance functions write `state` only when they return UVN_OK (a failed step leaves it as it
+ * was: the FMU cores need no copy to restore it). */
 int uvn_observer_initialize(const uvn_observer_params *p, double *state, const double *in);
 int uvn_observer_evaluate(const uvn_observer_params *p, const double *state, const double *in, double *out);
 int uvn_observer_advance(const uvn_observer_params *p, double *state, const double *in, double t, double h);
@@ -88,8 +90,9 @@ int uvn_controller_evaluate(const uvn_controller_params *p, double *state, const
 int uvn_controller_advance(const uvn_controller_params *p, double *state, const double *in, double t, double h);
 
 /* What an evaluation at t computes that the step from t needs again with the same inputs: Phi
- * (35), alpha_c(t) and tanh(e2 / rho_b). uvn_controller_evaluate_keep is uvn_controller_evaluate that also fills
- * `kept` (when it returns UVN_OK); uvn_controller_advance_kept is uvn_controller_advance that
+ * (35), alpha_c(t), what each DOF holds over the step (prepare_dof) and tanh(e2 / rho_b).
+ * uvn_controller_evaluate_keep is uvn_controller_evaluate that also fills `kept` (when it
+ * returns UVN_OK); uvn_controller_advance_kept is uvn_controller_advance that
  * takes them from `kept` instead of computing them again (NULL: it computes them). The caller
  * passes `kept` only for the same params, inputs and t: the results are then bit for bit those
  * of uvn_controller_evaluate and uvn_controller_advance. */
@@ -99,6 +102,7 @@ typedef struct {
     /* tanh(e2 / rho_b) of (37) at t, e2 = x2_hat - x2c, and the x2c it is of: the step's first RK4
      * stage uses it again if the state x2c is still that (bit for bit) */
     double tanh_e2[UVN_NDOF], x2c[UVN_NDOF];
+    double held[UVN_NDOF * 5]; /* what each DOF keeps while the inputs are held (prepare_dof) */
 } uvn_controller_kept;
 
 int uvn_controller_evaluate_keep(const uvn_controller_params *p, double *state, const double *in, double *out, double t,

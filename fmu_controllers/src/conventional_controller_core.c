@@ -13,6 +13,7 @@ typedef struct {
     uvn_conv_params p;
     double state[UVN_CONV_STATE_SIZE]; /* v_sf (6), Wc (6 x 54) */
 } ctl_model_t;
+#define CTL_MUTABLE_FROM state /* the parameters come first, a step changes what follows */
 
 #include "ctl_core.h"
 #include "ctl_checks.h"

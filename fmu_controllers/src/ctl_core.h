@@ -42,7 +42,9 @@
 #endif
 
 /* The model file may name the first member of ctl_model_t that a step changes (the kernel's state
- * after its parameters): a doStep keeps a copy of that part only, to restore it on failure. */
+ * after its parameters): a doStep keeps a copy of that part only, to restore it on failure; or
+ * define CTL_ADVANCE_ATOMIC if its ctl_advance leaves the data unchanged when it fails (a kernel
+ * that writes its state only on success, a model without state): no copy. */
 #ifdef CTL_MUTABLE_FROM
 #define CTL_MUTABLE_OFFSET offsetof(ctl_model_t, CTL_MUTABLE_FROM)
 #else
@@ -206,6 +208,9 @@ static int ctl_step(void *data, int64_t h_ns, char *err, size_t n)
         d->h_ns = h_ns;
     }
     t = ctl_now(d);
+#ifdef CTL_ADVANCE_ATOMIC
+    if (ctl_advance(d, t, (double)h_ns / 1e9, err, n)) return -1;
+#else
     {
         /* on failure the data are those of the step's start (fmu_model.h): what an advance may
          * change is kept, from CTL_MUTABLE_FROM on (the parameters before it a step never writes) */
@@ -217,6 +222,7 @@ static int ctl_step(void *data, int64_t h_ns, char *err, size_t n)
             return -1;
         }
     }
+#endif
     d->k += 1;
     d->t_ns += h_ns;
     d->evaluated = 0;

@@ -27,6 +27,7 @@ typedef struct {
     double obs_in[UVN_OBS_IN_SIZE]; /* eta_meas, u, F_hat */
     double ctl_in[UVN_CTL_IN_SIZE]; /* eta_meas, x1_hat, x2_hat, x_d, x_d_dot */
 } ctl_model_t;
+#define CTL_MUTABLE_FROM obs_state /* the parameters come first, a step changes what follows */
 
 #include "ctl_core.h"
 #include "ctl_checks.h"

@@ -27,7 +27,7 @@ typedef struct {
     double kept_in[UVN_CTL_IN_SIZE], kept_t; /* the kernel inputs and time they are of */
     int kept_valid, reserved;
 } ctl_model_t;
-#define CTL_MUTABLE_FROM state /* the parameters p come first, a step changes what follows */
+#define CTL_ADVANCE_ATOMIC /* the kernel writes its state only when the step succeeds */
 
 #include "ctl_core.h"
 #include "ctl_checks.h"

@@ -12,6 +12,7 @@ typedef struct {
     uvn_hgo_params p;
     double state[UVN_HGO_STATE_SIZE]; /* per DOF [x1_hat, x2_hat] */
 } ctl_model_t;
+#define CTL_MUTABLE_FROM state /* the parameters come first, a step changes what follows */
 
 #include "ctl_core.h"
 #include "ctl_checks.h"

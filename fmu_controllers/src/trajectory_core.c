@@ -15,6 +15,7 @@
 typedef struct {
     ctl_path_t path;
 } ctl_model_t;
+#define CTL_ADVANCE_ATOMIC /* no state: a step has nothing to restore */
 
 #include "ctl_core.h"
 
