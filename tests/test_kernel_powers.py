@@ -6,7 +6,7 @@ exponents 1/2, 1/3 and 3/2, and the cubes of (51) and (54), were glibc ``pow`` c
 sqrt(x), a cube root of its own (root3), x sqrt(x) and x x x, whose roundings differ from pow's by
 about one unit in the last place. A harness compiled here includes the kernel's source, so the very
 functions the FMUs and the Python slaves' C kernels run are evaluated next to ``pow`` on the same
-inputs (docs/speed.md, "Powers")."""
+inputs (docs/component_set.md, "Powers")."""
 from __future__ import annotations
 
 import subprocess

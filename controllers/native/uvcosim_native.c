@@ -54,7 +54,7 @@ static double root3(double x)
  * (correctly rounded; glibc's pow(x, 0.5) differs from it by 1 ulp in about 1 input in 1,200),
  * y = 1.5 is x sqrt(x) and y = 3 is x x x (two roundings) where the result is a normal number,
  * y = 1.0 / 3.0 is root3; every other case is pow itself. Within 2.3e-16 of pow, relative
- * (docs/speed.md, "Powers"; tests/test_kernel_powers.py bounds it over random and edge inputs). */
+ * (docs/component_set.md, "Powers"; tests/test_kernel_powers.py bounds it over random and edge inputs). */
 static inline double power(double x, double y)
 {
     if (y == 0.5) return sqrt(x);
