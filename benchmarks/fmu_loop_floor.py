@@ -207,8 +207,10 @@ def main() -> None:
         same = c_final == py_final
         print(f"{args.system}, {args.steps} steps at h = 1 ms, CPU time per communication step:")
         print(f"  C loop (the FMUs alone)      {c_cpu / 1e3:7.2f} us")
-        print(f"  Python calls over FmuSlave   {py_cpu / 1e3:7.2f} us  (+{(py_cpu - c_cpu) / 1e3:.2f} us: the call path)")
-        print(f"  our master                   {m_cpu / 1e3:7.2f} us  (+{(m_cpu - py_cpu) / 1e3:.2f} us: the master)")
+        print(f"  Python calls over FmuSlave   {py_cpu / 1e3:7.2f} us  (+{(py_cpu - c_cpu) / 1e3:.2f} us: the call path;"
+              f" {py_cpu / c_cpu:.2f}x the C loop)")
+        print(f"  our master                   {m_cpu / 1e3:7.2f} us  (+{(m_cpu - py_cpu) / 1e3:.2f} us: the master;"
+              f" {m_cpu / c_cpu:.2f}x the C loop)")
         print(f"  the C loop's final outputs equal the Python loop's bit for bit: {same}")
         if not same:
             raise SystemExit("fmu_loop_floor: the C loop and the Python loop differ")
@@ -229,8 +231,9 @@ def main() -> None:
                    "Python calls": per_step_callgrind(py_cmd("calls"), counts, work, "calls"),
                    "our master": per_step_callgrind(py_cmd("master"), counts, work, "master")}
         print(f"instructions per communication step (callgrind, steps {counts[1]} minus {counts[0]}):")
+        floor = results["C loop"][0]
         for label, (total, per) in results.items():
-            print(f"  {label:<14} {total:10.0f} in all")
+            print(f"  {label:<14} {total:10.0f} in all  ({total / floor:.2f}x the C loop)")
         # the FMUs share their FMI layer's function names (callgrind_annotate merges them across
         # objects): the layer as a whole, and each FMU's own kernel functions
         # (the FMUs call the kernels' _keep/_kept variants, the Python slaves the plain ones)

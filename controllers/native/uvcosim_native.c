@@ -43,7 +43,7 @@ static double root3(double x)
     r = (0.6263612094449078 + f * (0.4335581666053478 - f * 0.05863581082810847)) * cbrt_2_rem[rem];
     r3 = r * r * r;
     r = r * (r3 + 2.0 * m) / (2.0 * r3 + m); /* Halley: relative error ~1e-9 */
-    r = r - (r - m / (r * r)) / 3.0;         /* Newton: to the last bit or so */
+    r = r - (r - m / (r * r)) * (1.0 / 3.0); /* Newton: to the last bit or so */
     bits = kb << 52;                         /* 2^k */
     memcpy(&scale, &bits, sizeof(scale));
     s = r * scale;
