@@ -60,7 +60,9 @@ GENERATED_HEADER = "ctl_vars.h"
 CFLAGS = ("-ffp-contract=off",)
 # glibc_compat.h in every file (the kernels' sources do not include it themselves)
 LINUX_CFLAGS = ("-DUVCOSIM_PORTABLE_GLIBC", "-include", "glibc_compat.h")
-LAYOUT_VERSION = 4  # 2: the String parameters' choices in the data; 3: what an evaluation keeps for the step; 4: and its tanh(e2 / rho_b)
+# 2: the String parameters' choices in the data; 3: what an evaluation keeps for the step; 4: and its
+# tanh(e2 / rho_b) and prepare_dof (issue 29)
+LAYOUT_VERSION = 4
 
 VR_TIME, VR_IN, VR_OUT, VR_REAL_PARAM, VR_BOOL_PARAM, VR_STRING_PARAM = 0, 1, 1001, 2001, 3001, 4001
 

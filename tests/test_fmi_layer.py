@@ -138,3 +138,31 @@ def test_a_run_of_value_references_reads_and_writes_as_one_by_one(name):
     finally:
         fmu.terminate()
         fmu.freeInstance()
+
+
+def test_the_same_value_reference_array_with_other_contents_reads_the_new_ones():
+    """fmu_layer.c keeps the split of the last get's value references into runs: it follows the
+    array's contents, not its address (a host may refill one buffer), also after a failed get."""
+    import ctypes
+    from uvcosim.fmu_plant.build import ensure_fmu as ensure_plant
+    md, fmu = _instance(ensure_plant(2))
+    try:
+        reals = sorted(v.valueReference for v in md.modelVariables if v.type == "Real")
+        fmu.doStep(0.0, 1e-3)
+        one = {vr: fmu.getReal([vr])[0] for vr in reals}
+        get = fmu.dll.fmi2GetReal
+        get.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t, ctypes.POINTER(ctypes.c_double)]
+        get.restype = ctypes.c_int
+        n = 12
+        vrs, values = (ctypes.c_uint * n)(), (ctypes.c_double * n)()
+        gap = next(vr + 1 for vr in reals if vr + 1 not in reals)
+        for contents in (reals[:n], reals[-n:], reals[:n][::-1], reals[5:5 + n], [gap] * n, reals[:n]):
+            vrs[:] = contents
+            status = get(fmu.component, vrs, n, values)
+            if gap in contents:
+                assert status == 3  # fmi2Error, as one read of the gap
+            else:
+                assert status == 0 and list(values) == [one[vr] for vr in contents], contents
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
