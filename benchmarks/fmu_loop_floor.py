@@ -88,7 +88,7 @@ def write_plan(system_file: Path, steps: int, work: Path) -> Path:
         for kind, pvrs, values, fmi_type, _ in slave._pending.values():
             code = {"real": "r", "integer": "i", "boolean": "b"}[kind]
             params += [f"{code} {vr} {float(v)!r}" for vr, v in zip(pvrs, values)]
-        lines.append(f"{lib} {ident} {slave.md.guid} {(unzip / 'resources').as_uri()} {len(vrs)} "
+        lines.append(f"{lib} {ident} {slave.md.guid} {(unzip / 'resources').resolve().as_uri()} {len(vrs)} "
                      + " ".join(map(str, vrs)) + f" {len(params)} " + " ".join(params))
     transfers = []
     for phase, group in [(i, pre[i]) for i in range(len(order))] + [(-1, post)]:
