@@ -7,6 +7,7 @@
 
 #include <math.h>
 #include <stdarg.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -174,9 +175,7 @@ static int invert6(const double *A, double *Ainv)
  * ------------------------------------------------------------------------------------------ */
 /* The sines and cosines of the Euler angles (and tan(theta)), computed once per pose: R, T and
  * g(eta) all use them (libm's sin/cos may set errno, so the compiler does not merge the calls). */
-typedef struct {
-    double sph, cph, sth, cth, sps, cps, tth;
-} angles_t;
+typedef model_angles_t angles_t;
 
 static void angles_of(const double *eta, angles_t *a)
 {
@@ -408,8 +407,30 @@ static double delivered_thrust(const model_t *m, int j, const double *x)
     return uc;
 }
 
-/* Right-hand side: x_dot for x = [eta, nu, thrust] with the current vc (NED) and commanded u. */
-static void rhs(const model_t *m, const double *x, const double vc[3], double *xdot)
+/* tau = B u of the commanded (saturated) thrust, as rhs sums it: the same at every RK4 stage of a
+ * step when the thrusters have no lag (u is held over the step). */
+static void held_thrust_force(const model_t *m, double tau[6])
+{
+    const double *p = m->par.p;
+    double u_eff[NT];
+    int i, j;
+    for (j = 0; j < NT; j++) {
+        double uc = m->u_cmd[j];
+        if (m->par.pb[PB_thrust_saturation_enabled]) uc = fmax(-p[P_thrust_max], fmin(p[P_thrust_max], uc));
+        u_eff[j] = uc;
+    }
+    for (i = 0; i < 6; i++) {
+        double t = 0.0;
+        for (j = 0; j < NT; j++) t += p[P_B_tcm + i * NT + j] * u_eff[j];
+        tau[i] = t;
+    }
+}
+
+/* Right-hand side: x_dot for x = [eta, nu, thrust] with the current vc (NED) and commanded u;
+ * tau_held: B u from held_thrust_force (no thruster lag), or NULL (computed here); known: the
+ * angles of x's pose if they are at hand, or NULL. */
+static void rhs(const model_t *m, const double *x, const double vc[3], const double *tau_held, const angles_t *known,
+                double *xdot)
 {
     const double *p = m->par.p;
     const double *eta = x, *nu = x + 6;
@@ -420,7 +441,10 @@ static void rhs(const model_t *m, const double *x, const double vc[3], double *x
     double sph, cph, sth, cth;
     int i, j;
 
-    angles_of(eta, &a);
+    if (known) /* those of this pose, computed with the outputs (model_t.angles) */
+        a = *known;
+    else
+        angles_of(eta, &a);
     sph = a.sph;
     cph = a.cph;
     sth = a.sth;
@@ -435,21 +459,28 @@ static void rhs(const model_t *m, const double *x, const double vc[3], double *x
     coriolis_times(m->M_RB, nu, crb);
     coriolis_times(m->M_A_sym, nu_r, ca);
 
-    for (j = 0; j < NT; j++) {
-        double uc = m->u_cmd[j];
-        if (m->par.pb[PB_thrust_saturation_enabled]) uc = fmax(-p[P_thrust_max], fmin(p[P_thrust_max], uc));
-        if (m->par.pb[PB_thruster_lag_enabled]) {
-            u_eff[j] = x[12 + j];
-            xdot[12 + j] = (uc - x[12 + j]) / p[P_thruster_time_constant];
-        } else {
-            u_eff[j] = uc;
-            xdot[12 + j] = 0.0;
+    if (tau_held) {
+        for (j = 0; j < NT; j++) xdot[12 + j] = 0.0;
+    } else {
+        for (j = 0; j < NT; j++) {
+            double uc = m->u_cmd[j];
+            if (m->par.pb[PB_thrust_saturation_enabled]) uc = fmax(-p[P_thrust_max], fmin(p[P_thrust_max], uc));
+            if (m->par.pb[PB_thruster_lag_enabled]) {
+                u_eff[j] = x[12 + j];
+                xdot[12 + j] = (uc - x[12 + j]) / p[P_thruster_time_constant];
+            } else {
+                u_eff[j] = uc;
+                xdot[12 + j] = 0.0;
+            }
         }
     }
 
     for (i = 0; i < 6; i++) {
         double tau = 0.0;
-        for (j = 0; j < NT; j++) tau += p[P_B_tcm + i * NT + j] * u_eff[j];
+        if (tau_held)
+            tau = tau_held[i];
+        else
+            for (j = 0; j < NT; j++) tau += p[P_B_tcm + i * NT + j] * u_eff[j];
         f[i] = tau - crb[i] - ca[i] - (p[P_D_lin + i] + p[P_D_quad + i] * fabs(nu_r[i])) * nu_r[i];
     }
     /* restoring forces g(eta), submerged body (Fossen eq. 4.6) */
@@ -467,16 +498,19 @@ static void rhs(const model_t *m, const double *x, const double vc[3], double *x
     }
 }
 
-static void compute_outputs(model_t *m)
+/* The outputs of the state d (m->dyn, or a step's result before it is committed), and the angles'
+ * trigonometry; vc_now: the current velocity at d's time if the step computed it with d's current
+ * state, else NULL. */
+static void compute_outputs_of(model_t *m, const model_dyn_t *d, const double *vc_now)
 {
-    const model_dyn_t *d = &m->dyn;
     double R[9];
-    angles_t a;
     int i;
-    angles_of(d->x, &a);
-    rotation_of(&a, R);
-    kinematics(&a, d->x + 6, R, m->eta_dot);
-    if (m->par.pb[PB_current_enabled])
+    angles_of(d->x, &m->angles);
+    rotation_of(&m->angles, R);
+    kinematics(&m->angles, d->x + 6, R, m->eta_dot);
+    if (m->par.pb[PB_current_enabled] && vc_now)
+        memcpy(m->v_current, vc_now, sizeof(m->v_current));
+    else if (m->par.pb[PB_current_enabled])
         current_velocity(m, d, (double)d->t_ns, m->v_current);
     else
         m->v_current[0] = m->v_current[1] = m->v_current[2] = 0.0;
@@ -490,25 +524,33 @@ static void compute_outputs(model_t *m)
         }
 }
 
-/* Every output finite, else err names the first one that is not (0 or -1). */
-static int check_outputs(const model_t *m, char *err, size_t errlen)
+static void compute_outputs(model_t *m) { compute_outputs_of(m, &m->dyn, NULL); }
+
+/* Every output of the state d finite, else err names the first one that is not (0 or -1). */
+static int check_outputs_of(const model_t *m, const model_dyn_t *d, char *err, size_t errlen)
 {
-    int i;
+    int i, bad = 0;
+    for (i = 0; i < 6; i++) /* all finite, the common case: one pass without branches */
+        bad |= !isfinite(d->x[i]) | !isfinite(m->eta_meas[i]) | !isfinite(m->eta_meas_time[i]) |
+               !isfinite(d->x[6 + i]) | !isfinite(m->eta_dot[i]);
+    for (i = 0; i < 3; i++) bad |= !isfinite(m->v_current[i]);
+    for (i = 0; i < NT; i++) bad |= !isfinite(m->u_applied[i]);
+    if (!bad) return 0;
     for (i = 0; i < 6; i++) {
         const char *name = NULL;
         double v = 0.0;
-        if (!isfinite(m->dyn.x[i])) {
+        if (!isfinite(d->x[i])) {
             name = "eta";
-            v = m->dyn.x[i];
+            v = d->x[i];
         } else if (!isfinite(m->eta_meas[i])) {
             name = "eta_meas";
             v = m->eta_meas[i];
         } else if (!isfinite(m->eta_meas_time[i])) {
             name = "eta_meas_time";
             v = m->eta_meas_time[i];
-        } else if (!isfinite(m->dyn.x[6 + i])) {
+        } else if (!isfinite(d->x[6 + i])) {
             name = "nu";
-            v = m->dyn.x[6 + i];
+            v = d->x[6 + i];
         } else if (!isfinite(m->eta_dot[i])) {
             name = "eta_dot";
             v = m->eta_dot[i];
@@ -520,18 +562,21 @@ static int check_outputs(const model_t *m, char *err, size_t errlen)
             fail(err, errlen,
                  "output %s[%d] = %g at t = %.9g s is not finite (check the parameters; "
                  "value not delivered)",
-                 name, i + 1, v, m->t_start + 1e-9 * (double)m->dyn.t_ns);
+                 name, i + 1, v, m->t_start + 1e-9 * (double)d->t_ns);
             return -1;
         }
     }
     for (i = 0; i < NT; i++)
         if (!isfinite(m->u_applied[i])) {
             fail(err, errlen, "output u_applied[%d] = %g at t = %.9g s is not finite (value not delivered)", i + 1,
-                 m->u_applied[i], m->t_start + 1e-9 * (double)m->dyn.t_ns);
+                 m->u_applied[i], m->t_start + 1e-9 * (double)d->t_ns);
             return -1;
         }
     return 0;
 }
+
+static int check_outputs(const model_t *m, char *err, size_t errlen)
+{ return check_outputs_of(m, &m->dyn, err, errlen); }
 
 /* ------------------------------------------------------------------------------------------
  * initialisation
@@ -706,14 +751,33 @@ double model_time(const model_t *m) { return m->t_start + 1e-9 * (double)m->dyn.
  * ------------------------------------------------------------------------------------------ */
 static int64_t next_multiple(int64_t t, int64_t h) { return (t / h + 1) * h; }
 
+/* Is any pose channel sampled (sensor_period > 0)? Else a step never touches dyn.ch. */
+static int any_sampled(const model_t *m)
+{
+    int i;
+    for (i = 0; i < 6; i++)
+        if (m->sp_ns[i] > 0) return 1;
+    return 0;
+}
+
 int model_step(model_t *m, int64_t h_ns, char *err, size_t errlen)
 {
-    model_dyn_t d = m->dyn; /* work on a copy: commit only on success */
-    const int64_t t_end = d.t_ns + h_ns;
+    /* work on a copy, committed only on success: of the sensor channels too if one is sampled */
+    const size_t extent = any_sampled(m) ? sizeof(model_dyn_t) : offsetof(model_dyn_t, ch);
+    model_dyn_t d;
+    int64_t t_end;
     const int current_on = m->par.pb[PB_current_enabled];
-    double k1[MODEL_NX], k2[MODEL_NX], k3[MODEL_NX], k4[MODEL_NX], xs[MODEL_NX];
+    double k1[MODEL_NX], k2[MODEL_NX], k3[MODEL_NX], k4[MODEL_NX], xs[MODEL_NX], tau_held[6];
     double vc1[3] = { 0, 0, 0 }, vc2[3] = { 0, 0, 0 }, vc4[3] = { 0, 0, 0 };
-    int i;
+    const double *tau = NULL;     /* B u, held over the step without thruster lag */
+    int64_t kV4 = -1, jdir4 = -1; /* the current's grid counters vc4 was computed with */
+    int i, first = 1;
+    memcpy(&d, &m->dyn, extent);
+    t_end = d.t_ns + h_ns;
+    if (!m->par.pb[PB_thruster_lag_enabled]) {
+        held_thrust_force(m, tau_held);
+        tau = tau_held;
+    }
 
     while (d.t_ns < t_end) {
         const int64_t t0 = d.t_ns;
@@ -733,19 +797,26 @@ int model_step(model_t *m, int64_t h_ns, char *err, size_t errlen)
         dt = 1e-9 * (double)(t1 - t0);
         if (check_pitch(m, d.x, "output eta[5] (pitch theta)", err, errlen)) return -1;
         if (current_on) {
+            const int64_t kV0 = d.kV, jdir0 = d.jdir;
             current_advance(m, &d, t0);
-            current_velocity(m, &d, (double)t0, vc1);
+            if (first && d.kV == kV0 && d.jdir == jdir0) /* the output v_current is of this time and current */
+                memcpy(vc1, m->v_current, sizeof(vc1));
+            else
+                current_velocity(m, &d, (double)t0, vc1);
             current_velocity(m, &d, 0.5 * ((double)t0 + (double)t1), vc2);
             current_velocity(m, &d, (double)t1, vc4);
+            kV4 = d.kV;
+            jdir4 = d.jdir;
         }
-        /* classical RK4 with the inputs held */
-        rhs(m, d.x, vc1, k1);
+        /* classical RK4 with the inputs held; the first stage of the step at the outputs' pose */
+        rhs(m, d.x, vc1, tau, first ? &m->angles : NULL, k1);
+        first = 0;
         for (i = 0; i < MODEL_NX; i++) xs[i] = d.x[i] + 0.5 * dt * k1[i];
-        rhs(m, xs, vc2, k2);
+        rhs(m, xs, vc2, tau, NULL, k2);
         for (i = 0; i < MODEL_NX; i++) xs[i] = d.x[i] + 0.5 * dt * k2[i];
-        rhs(m, xs, vc2, k3);
+        rhs(m, xs, vc2, tau, NULL, k3);
         for (i = 0; i < MODEL_NX; i++) xs[i] = d.x[i] + dt * k3[i];
-        rhs(m, xs, vc4, k4);
+        rhs(m, xs, vc4, tau, NULL, k4);
         for (i = 0; i < MODEL_NX; i++) d.x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         d.t_ns = t1;
         for (i = 0; i < MODEL_NX; i++) /* stop at the first sub-step that leaves the finite numbers */
@@ -769,26 +840,26 @@ int model_step(model_t *m, int64_t h_ns, char *err, size_t errlen)
     if (check_pitch(m, d.x, "output eta[5] (pitch theta)", err, errlen)) return -1;
     if (current_on) current_advance(m, &d, t_end);
     if (m->par.pb[PB_noise_enabled]) noise_advance(m, &d, t_end);
-    { /* commit only if every output is finite */
-        const model_dyn_t before = m->dyn;
+    { /* commit only if every output is finite (the outputs of d first, the state d after) */
         double eta_dot[6], eta_meas[6], eta_meas_time[6], v_current[3], u_applied[NT];
+        const angles_t angles = m->angles;
         memcpy(eta_dot, m->eta_dot, sizeof(eta_dot));
         memcpy(eta_meas, m->eta_meas, sizeof(eta_meas));
         memcpy(eta_meas_time, m->eta_meas_time, sizeof(eta_meas_time));
         memcpy(v_current, m->v_current, sizeof(v_current));
         memcpy(u_applied, m->u_applied, sizeof(u_applied));
-        m->dyn = d;
-        compute_outputs(m);
+        compute_outputs_of(m, &d, current_on && d.kV == kV4 && d.jdir == jdir4 ? vc4 : NULL);
         for (i = 0; i < NT; i++) m->u_applied[i] = delivered_thrust(m, i, d.x);
-        if (check_outputs(m, err, errlen)) {
-            m->dyn = before;
+        if (check_outputs_of(m, &d, err, errlen)) {
             memcpy(m->eta_dot, eta_dot, sizeof(eta_dot));
             memcpy(m->eta_meas, eta_meas, sizeof(eta_meas));
             memcpy(m->eta_meas_time, eta_meas_time, sizeof(eta_meas_time));
             memcpy(m->v_current, v_current, sizeof(v_current));
             memcpy(m->u_applied, u_applied, sizeof(u_applied));
+            m->angles = angles;
             return -1;
         }
+        memcpy(&m->dyn, &d, extent);
     }
     return 0;
 }
@@ -965,8 +1036,9 @@ int model_validate(const model_t *m, int initialized, char *err, size_t errlen)
         if (memcmp(ref.eta_dot, m->eta_dot, sizeof(m->eta_dot)) ||
             memcmp(ref.eta_meas, m->eta_meas, sizeof(m->eta_meas)) ||
             memcmp(ref.eta_meas_time, m->eta_meas_time, sizeof(m->eta_meas_time)) ||
-            memcmp(ref.v_current, m->v_current, sizeof(m->v_current))) {
-            fail(err, errlen, "the outputs differ from those of the state");
+            memcmp(ref.v_current, m->v_current, sizeof(m->v_current)) ||
+            memcmp(&ref.angles, &m->angles, sizeof(m->angles))) {
+            fail(err, errlen, "the outputs (or the trigonometry of the pose) differ from those of the state");
             return -1;
         }
         for (k = 0; k < NT; k++) { /* the delivered thrust: the lag state, or a saturated command */
