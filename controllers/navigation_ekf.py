@@ -70,6 +70,10 @@ from .vehicle import J_apply, J_inv_apply, _check_pitch, load_hydrodynamics, rot
 
 NX = 30
 I_ETA, I_NU, I_VC, I_D, I_N1, I_N = 0, 6, 12, 15, 18, 24
+# the C kernel's limits and its output vector (UVN_NAV_* of controllers/native/uvcosim_navigation.h)
+NAV_MAX_NODES, NAV_MAX_STEPS, NAV_MAX_NODE_FIXES, NAV_N_OUT = 256, 16384, 32, 42
+_OUT_SLICES = [("x1_hat", 0, 6), ("x2_hat", 6, 12), ("eta_dot_hat", 12, 18), ("nu_hat", 18, 24),
+               ("current_hat", 24, 27), ("bias_hat", 27, 30), ("noise_hat", 30, 36), ("pose_std", 36, 42)]
 
 
 def noise_intensity(rms: float, tau: float) -> float:
@@ -185,6 +189,10 @@ class NavigationEKF(PythonSlave):
                 if p["backend"] == "c":
                     raise ValueError(f"{self.name}: backend = 'c': {exc}") from None
         self.backend = "c" if self._c is not None else "python"
+        if self._c is not None and math.ceil(p["history"] / p["cov_period"]) + 2 > NAV_MAX_NODES:
+            raise ValueError(f"{self.name}: parameters history = {p['history']!r} s, cov_period = {p['cov_period']!r} s: "
+                             f"the C kernel keeps at most {NAV_MAX_NODES - 2} covariance periods of history "
+                             f"(backend = 'python' keeps any)")
         self._a = 1.0 / p["noise_tau"]
         rms = np.asarray(p["noise_rms"], dtype=float)
         self._s_n = np.array([noise_intensity(r, p["noise_tau"]) for r in rms])
@@ -210,6 +218,36 @@ class NavigationEKF(PythonSlave):
         self._fresh = True
         self.fixes = 0
         self.late_fixes_dropped = 0
+        if self._c is not None:  # the whole filter in C (uvcosim_navigation.c): parameters and its state
+            raw = np.concatenate([self._model, self._B.ravel(), self._T1, rms, np.asarray(p["fix_noise"], dtype=float),
+                                  np.asarray(p["accel_noise"], dtype=float),
+                                  [p["noise_tau"], p["current_walk"], p["bias_walk"], p["min_fix_interval"],
+                                   p["cov_period"], p["history"], p["correction_time"], p["initial_velocity_std"],
+                                   p["initial_current_std"]]]).astype(float)
+            self._cp = ctypes.create_string_buffer(self._c.params_size)
+            self._cs = ctypes.create_string_buffer(self._c.state_size)
+            self._c.prepare(self._cp, _ptr(raw))
+            self._cout = np.zeros(NAV_N_OUT)
+            # the mean and the covariance at the newest node, read in place from the C state's head
+            self._x = np.frombuffer(self._cs, dtype=float, count=NX)
+            self._P = np.frombuffer(self._cs, dtype=float, count=NX * NX, offset=8 * NX).reshape(NX, NX)
+
+    def _c_status(self, status: int, t: float) -> None:
+        """A ValueError for a C kernel status (uvcosim_navigation.h), naming the value."""
+        if status == 0:
+            return
+        x = self._x
+        msg = {-1: f"pitch theta = {x[4]!r} rad: J(eta) is singular at +-90 deg",
+               -2: f"the estimate became non-finite at t = {t:.6g} s",
+               -3: f"parameter cov_period = {self.p['cov_period']!r} s is not a multiple of the communication step "
+                   f"{self._h!r} s",
+               -4: f"communication step differs from the first ({self._h} s): the covariance grid needs a fixed step",
+               -5: f"parameters history = {self.p['history']!r} s, cov_period = {self.p['cov_period']!r} s with step "
+                   f"{self._h!r} s need more than the C kernel's {NAV_MAX_NODES} nodes or {NAV_MAX_STEPS} steps",
+               -6: f"more than {NAV_MAX_NODE_FIXES} fixes describe one covariance node (min_fix_interval = "
+                   f"{self.p['min_fix_interval']!r} s is too short for cov_period = {self.p['cov_period']!r} s)",
+               -7: "a non-finite input (eta_meas, eta_meas_time or u)"}.get(status, f"C kernel status {status}")
+        raise ValueError(f"{self.name}: {msg}")
 
     # -- the model ------------------------------------------------------------------------------
     def rates(self, x18: np.ndarray, Bu: np.ndarray) -> np.ndarray:
@@ -289,10 +327,18 @@ class NavigationEKF(PythonSlave):
         if name in ("eta_meas", "eta_meas_time"):
             (self._y if name == "eta_meas" else self._yt)[:] = value
             self._fresh = True
+            if self._c is not None and getattr(self, "_c_started", False):
+                self._c.set_meas(self._cs, _ptr(self._y), _ptr(self._yt))
         else:
             super().set_input(name, value)
 
     def initialize(self, t):
+        if self._c is not None:
+            self._h = None
+            self._c_status(self._c.init(self._cp, self._cs, _ptr(self._y), _ptr(self._yt), t), t)
+            self._c_started = True
+            self._fresh = False
+            return
         x = np.zeros(NX)
         x[:6] = self._y
         P = np.zeros((NX, NX))
@@ -383,7 +429,7 @@ class NavigationEKF(PythonSlave):
                 self.fixes += 1
             return
         jn = self._node_now()
-        oldest = jn - self._nodes + 2
+        oldest = max(jn - self._nodes + 2, 0)  # a sample time before t0 describes no node
         for j, c, y in new:
             if j < oldest:
                 self.late_fixes_dropped += 1
@@ -401,6 +447,12 @@ class NavigationEKF(PythonSlave):
             del self._fixes[j]
 
     def evaluate(self, t):
+        if self._c is not None:
+            self._c_status(self._c.evaluate(self._cp, self._cs, t, _ptr(self._cout)), t)
+            v, out = self._cout, self.out
+            for name, a, b in _OUT_SLICES:
+                out[name][:] = v[a:b]
+            return
         if self._fresh:
             self._fresh = False
             self._take_fixes(t)
@@ -417,6 +469,12 @@ class NavigationEKF(PythonSlave):
         out["pose_std"][:] = np.sqrt(np.maximum(np.diag(self._P)[:6], 0.0))
 
     def advance(self, t, h):
+        if self._c is not None:
+            if self._h is None:
+                self._h = h
+            u = np.ascontiguousarray(self.inp["u"], dtype=float)
+            self._c_status(self._c.advance(self._cp, self._cs, t, h, _ptr(u)), t + h)
+            return
         if self._fresh:
             self.evaluate(t)
         if self._h is None:
@@ -453,6 +511,10 @@ class NavigationEKF(PythonSlave):
             raise ValueError(f"{self.name}: the estimate became non-finite at t = {t + h:.6g} s")
 
     def metadata(self) -> dict:
+        if self._c is not None and getattr(self, "_c_started", False):
+            fixes, dropped = ctypes.c_int64(), ctypes.c_int64()
+            self._c.counts(self._cs, ctypes.byref(fixes), ctypes.byref(dropped))
+            self.fixes, self.late_fixes_dropped = fixes.value, dropped.value
         return {"backend": self.backend, "fixes": self.fixes, "late_fixes_dropped": self.late_fixes_dropped, "model": self.p["model"],
                 "damping": self.p["damping"], "noise_rms": list(map(float, self.p["noise_rms"]))}
 
@@ -472,6 +534,14 @@ class _CKernel:
         self.propagate.argtypes, self.propagate.restype = [vp, vp, vp, i, d, d], i
         self.jacobian = lib.uvn_nav_jacobian
         self.jacobian.argtypes, self.jacobian.restype = [vp, vp, vp, vp], i
+        lib.uvn_nav_params_size.restype = lib.uvn_nav_state_size.restype = ctypes.c_long
+        self.params_size, self.state_size = lib.uvn_nav_params_size(), lib.uvn_nav_state_size()
+        for name, args, res in (("prepare", [vp, vp], None), ("init", [vp, vp, vp, vp, d], i),
+                                ("set_meas", [vp, vp, vp], None), ("evaluate", [vp, vp, d, vp], i),
+                                ("advance", [vp, vp, d, d, vp], i), ("counts", [vp, vp, vp], None)):
+            fn = getattr(lib, "uvn_nav_" + name)
+            fn.argtypes, fn.restype = args, res
+            setattr(self, name, fn)
 
 
 _KERNEL: _CKernel | None = None

@@ -227,3 +227,94 @@ def test_in_the_loop_it_takes_exactly_the_fixes_the_sensor_delivers(tmp_path):
     # the sensor's rule: channel c delivers its samples k * period (k >= 1) at k * period + latency <= t_end
     want = sum(int(math.floor((t_end - lat) / per + 1e-9)) for per, lat in zip(case.period, case.latency))
     assert fixes == want, (fixes, want)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# the whole filter in C (uvcosim_navigation.c) against the numpy filter, on the same recorded inputs
+# ------------------------------------------------------------------------------------------------------------
+NAV_PERIOD = (1.0, 1.0, 0.1, 0.02, 0.02, 0.05)  # the navigation suite's timing (study/sensing.py)
+NAV_LATENCY = (1.0, 1.0, 0.1, 0.02, 0.02, 0.05)
+
+
+def recorded_inputs(t_end, h=0.001, seed=1, period=NAV_PERIOD, latency=NAV_LATENCY):
+    """(eta_meas, eta_meas_time, u) at every communication point: a moving pose sampled per channel at its
+    period, delivered its latency late and held (the plant's sensor rule, docs/plant.md), a sinusoidal thrust."""
+    rng = np.random.default_rng(seed)
+    held, held_t = np.zeros(6), np.zeros(6)
+    pending: list[list[tuple[float, float]]] = [[] for _ in range(6)]
+    rows = []
+    steps = int(round(t_end / h))
+    for k in range(steps + 1):
+        t = k * h
+        for c in range(6):
+            while pending[c] and pending[c][0][0] + latency[c] <= t + 1e-9:
+                held_t[c], held[c] = pending[c].pop(0)
+        rows.append((held.copy(), held_t.copy(), 300.0 * np.sin(0.7 * t + np.arange(8))))
+        t1 = (k + 1) * h
+        pose = np.array([0.3 * math.sin(0.2 * t1), 0.2 * math.cos(0.15 * t1), 0.1 * t1, 0.01 * math.sin(t1),
+                         0.02 * math.sin(0.5 * t1), 0.3 * math.sin(0.1 * t1)])
+        for c in range(6):
+            if period[c] == 0 or abs(t1 / period[c] - round(t1 / period[c])) < 1e-9:
+                pending[c].append((t1, pose[c] + rng.normal() * 0.01))
+    return rows
+
+
+def replay(s, rows, h=0.001, every=50):
+    """Feed the rows to the slave s as a master does; (x, P, outputs) every ``every`` points."""
+    seen = []
+    for k, (y, yt, u) in enumerate(rows):
+        t = k * h
+        s.set_input("eta_meas", y)
+        s.set_input("eta_meas_time", yt)
+        s.set_input("u", u)
+        if k == 0:
+            s.initialize(0.0)
+        s.evaluate(t)
+        if k % every == 0:
+            seen.append(np.concatenate([s._x, s._P.ravel(), *[np.ravel(v) for v in s.out.values()]]))
+        if k < len(rows) - 1:
+            s.advance(t, h)
+    return np.array(seen)
+
+
+def test_the_c_filter_is_the_numpy_filter():
+    """Mean, covariance and every output of the C filter (backend 'c') against the numpy one ('python'), given the
+    C Jacobian (the model and its Jacobian are checked above): 3 s of the navigation suite's timing, so the 1 s late
+    acoustic fixes re-run 100 nodes. Measured: x 4.6e-11, P 1.2e-11 of their largest values, the same as the numpy
+    filter's own change when every input moves by one ulp (5.1e-11, 1.2e-11): the sequential updates with small
+    fix noise amplify rounding, so agreement to 1e-12 is below what this computation can give."""
+    rows = recorded_inputs(3.0)
+    c = make("c", correction_time=0.5)
+    py = make("python", correction_time=0.5)
+    py.jacobian = c.jacobian
+    a, b = replay(c, rows), replay(py, rows)
+    scale = np.maximum(np.abs(b).max(axis=0), 1e-300)
+    nx = NX + NX * NX
+    assert np.max(np.abs(a[:, :NX] - b[:, :NX]) / scale[:NX]) < 5e-10
+    assert np.max(np.abs(a[:, NX:nx] - b[:, NX:nx])) < 1e-10 * np.max(scale[NX:nx])
+    assert np.max(np.abs(a[:, nx:] - b[:, nx:]) / scale[nx:]) < 5e-10
+    assert c.metadata()["fixes"] == py.metadata()["fixes"] == 390
+    assert c.metadata()["late_fixes_dropped"] == py.metadata()["late_fixes_dropped"] == 0
+    # and with the numpy filter's own Jacobian: forward differences of rates that differ in the last bit
+    py2 = make("python", correction_time=0.5)
+    d = replay(py2, rows)
+    assert np.max(np.abs(a[:, :NX] - d[:, :NX]) / scale[:NX]) < 5e-9
+    # the comparison can fail: one fix weight changed by 1e-6 shows
+    py3 = make("python", correction_time=0.5, fix_noise=[0.02 * (1 + 1e-6)] + [0.02] * 5)
+    py3.jacobian = c.jacobian
+    e = replay(py3, rows)
+    assert np.max(np.abs(a[:, :NX] - e[:, :NX]) / scale[:NX]) > 1e-8
+
+
+def test_the_c_filter_refuses_what_it_cannot_keep():
+    with pytest.raises(ValueError, match="history = 5.0 s, cov_period = 0.01 s: the C kernel keeps at most 254"):
+        make("c", history=5.0)
+    assert make("python", history=5.0).backend == "python"
+    for backend in ("c", "python"):
+        s = make(backend, cov_period=0.015)
+        for name, value in (("eta_meas", np.zeros(6)), ("eta_meas_time", np.zeros(6)), ("u", np.zeros(8))):
+            s.set_input(name, value)
+        s.initialize(0.0)
+        s.evaluate(0.0)
+        with pytest.raises(ValueError, match="cov_period = 0.015 s is not a multiple of the communication step 0.01"):
+            s.advance(0.0, 0.01)
