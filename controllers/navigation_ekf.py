@@ -76,6 +76,13 @@ _OUT_SLICES = [("x1_hat", 0, 6), ("x2_hat", 6, 12), ("eta_dot_hat", 12, 18), ("n
                ("current_hat", 24, 27), ("bias_hat", 27, 30), ("noise_hat", 30, 36), ("pose_std", 36, 42)]
 
 
+def model_block(hyd) -> np.ndarray:
+    """The C kernel's model block (UVN_NAV_MODEL_SIZE doubles, uvcosim_navigation.h) of a Hydrodynamics: M^-1, M_RB,
+    the symmetric part of M_A (row-major), D_lin, D_quad, W, B (buoyancy), r_g, r_b."""
+    return np.concatenate([hyd.vehicle.M_inv.ravel(), hyd.M_RB.ravel(), hyd.M_A_sym.ravel(), hyd.D_lin, hyd.D_quad,
+                           [hyd.W, hyd.Bu], hyd.r_g, hyd.r_b]).astype(float)
+
+
 def noise_intensity(rms: float, tau: float) -> float:
     """Intensity of w_n that gives the stationary std ``rms`` of n (n1_dot = (w_n - n1)/tau, n_dot = (n1 - n)/tau)."""
     a = 1.0 / tau
@@ -151,6 +158,11 @@ class NavigationEKF(PythonSlave):
     fixes = 0
     late_fixes_dropped = 0
 
+    def operating_point(self):
+        """No input is replaced at t0: the filter starts from the host's first eta_meas, eta_meas_time (its first
+        fix), in the Python slave and in the FMU alike (fmu_controllers/src/navigation_ekf_core.c)."""
+        return {}
+
     # -- set-up -------------------------------------------------------------------------------
     def setup(self, start_time):
         p = self.p
@@ -177,8 +189,7 @@ class NavigationEKF(PythonSlave):
                              f"{self.ports['u'].size}")
         self._Minv, self._B = self._hyd.vehicle.M_inv, self._hyd.vehicle.B
         hyd = self._hyd
-        self._model = np.concatenate([self._Minv.ravel(), hyd.M_RB.ravel(), hyd.M_A_sym.ravel(), hyd.D_lin,
-                                      hyd.D_quad, [hyd.W, hyd.Bu], hyd.r_g, hyd.r_b]).astype(float)
+        self._model = model_block(hyd)
         self._c = None
         if p["backend"] not in ("auto", "python", "c"):
             raise ValueError(f"{self.name}: parameter backend = {p['backend']!r} is not one of auto, python, c")

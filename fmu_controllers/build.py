@@ -13,6 +13,7 @@ model identifier                   Python slave (the readable reference)       C
 ``HighGainObserver``               uvcosim.controllers.high_gain_observer              uvn_hgo_*
 ``ConventionalRegionController``   uvcosim.controllers.conventional_region             uvn_conv_*
 ``NoiseAwareRegionController``     uvcosim.controllers.noise_aware_region_controller   uvn_controller_* (kind 0)
+``NavigationEKF``                  uvcosim.controllers.navigation_ekf                  uvn_nav_* (uvcosim_navigation.c)
 =================================  =========================================  ===========================
 
 The variables are the Python slave's ports and parameters, read from the class itself, so the
@@ -54,7 +55,7 @@ SRC_DIR = PACKAGE_DIR / "src"
 KERNEL_DIR = PACKAGE_DIR.parent / "controllers" / "native"
 
 CORE_HEADERS = ("ctl_core.h", "ctl_checks.h", "ctl_path.h", "filtered_backstepping_core.h")
-KERNEL_HEADERS = ("uvcosim_native.h", "uvcosim_conventional.h")
+KERNEL_HEADERS = ("uvcosim_native.h", "uvcosim_conventional.h", "uvcosim_navigation.h")
 GENERATED_HEADER = "ctl_vars.h"
 # -ffp-contract=off: no fused multiply-add, as the kernels' own library (bit-identical results)
 CFLAGS = ("-ffp-contract=off",)
@@ -87,6 +88,7 @@ def _string_rules() -> dict[str, StringRule]:
                                            "the Python slave for another vehicle file, or rebuild the FMU from an "
                                            "edited rexrov.json)"),
         "model": StringRule(tuple(VEHICLE_MODELS), tuple(VEHICLE_MODELS)),
+        "damping": StringRule(tuple(VEHICLE_MODELS), tuple(VEHICLE_MODELS)),  # the navigation EKF's damping
         "backend": StringRule(tuple(BACKENDS), tuple(b for b in BACKENDS if b != "python"),
                               "this FMU is the C kernel of controllers/native ('auto' and 'c' both run it); the "
                               "Python reference code runs only in the Python slave"),
@@ -170,6 +172,11 @@ MODELS: dict[str, ControllerModel] = {m.name: m for m in [
                     # paper's law's, which under-declares for this choice)
                     extra_feedthrough={"e1": ("x1_hat", "x2_hat"), "rho_minus_z": ("x1_hat", "x2_hat"),
                                        "barrier_violations": ("x1_hat", "x2_hat")}),
+    ControllerModel("NavigationEKF", "uvcosim.controllers.navigation_ekf:NavigationEKF", "navigation_ekf_core.c",
+                    "uvcosim_navigation.c",
+                    "extended Kalman filter on the vehicle's full nominal model, each sensor channel's fixes at their "
+                    "own sample times (eta_meas_time), no velocity measurement (issue 27); uvcosim controller-side "
+                    "component", ("NAV_MODEL", "B")),
     ControllerModel("ProposedDigitalController", "uvcosim.fmu_controllers.combined:ProposedDigitalController",
                     "digital_controller_core.c", "uvcosim_native.c",
                     "the proposed digital controller as one FMU: reference path (53), Nussbaum state observer "
@@ -211,7 +218,10 @@ def slave_class(model: ControllerModel):
 
 
 def _fmi_unit(unit: str) -> str:
-    """A unit string of the Python ports in the FMI spelling (m/s^2 -> m/s2, 'N, N m' -> 'N')."""
+    """A unit string of the Python ports in the FMI spelling (m/s^2 -> m/s2, 'N, N m' -> 'N'); none for a noise
+    intensity (m/s/sqrt(s): FMI's base-unit exponents are integers; the Python slave's parameter says it)."""
+    if "sqrt" in unit:
+        return ""
     return unit.replace("^", "").replace(" ", ".") if unit else ""
 
 
@@ -282,10 +292,18 @@ def _feedthrough(model: ControllerModel) -> dict[str, list[str]]:
 def _matrices(model: ControllerModel) -> dict[str, list[list[float]]]:
     """The vehicle matrices the core needs, row-major, from uvcosim.controllers.vehicle: one per choice of
     the parameter ``model`` (STRING_RULES["model"].fmu order, the C choice index)."""
-    from uvcosim.controllers.vehicle import load_vehicle
+    from uvcosim.controllers.vehicle import load_hydrodynamics, load_vehicle
     vehicles = [load_vehicle("", choice) for choice in STRING_RULES["model"].fmu]
-    return {name: [np.asarray(getattr(v, name), dtype=float).ravel().tolist() for v in vehicles]
-            for name in model.matrices}
+    out = {}
+    for name in model.matrices:
+        if name == "NAV_MODEL":  # the navigation EKF's model block, one per choice of 'damping' after another
+            from uvcosim.controllers.navigation_ekf import model_block
+            out[name] = [np.concatenate([model_block(load_hydrodynamics("", choice, damping))
+                                         for damping in STRING_RULES["damping"].fmu]).tolist()
+                         for choice in STRING_RULES["model"].fmu]
+        else:
+            out[name] = [np.asarray(getattr(v, name), dtype=float).ravel().tolist() for v in vehicles]
+    return out
 
 
 def _c_string(text: str) -> str:

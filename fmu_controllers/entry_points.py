@@ -85,6 +85,16 @@ def noise_aware_region_controller_fmi3(force: bool = False, output_dir: Path | N
     return _ensure("NoiseAwareRegionController", 3, force, output_dir)
 
 
+def navigation_ekf_fmi2(force: bool = False, output_dir: Path | None = None) -> Path:
+    """``builtin:NavigationEKF``: the coupled navigation EKF, each channel's fixes at their own times (issue 27), FMI 2.0."""
+    return _ensure("NavigationEKF", 2, force, output_dir)
+
+
+def navigation_ekf_fmi3(force: bool = False, output_dir: Path | None = None) -> Path:
+    """``builtin:NavigationEKF_fmi3``: the same, FMI 3.0."""
+    return _ensure("NavigationEKF", 3, force, output_dir)
+
+
 def proposed_digital_controller_fmi2(force: bool = False, output_dir: Path | None = None) -> Path:
     """``builtin:ProposedDigitalController``: path, Nussbaum observer and region controller as one FMU, FMI 2.0."""
     return _ensure("ProposedDigitalController", 2, force, output_dir)

@@ -15,6 +15,8 @@ import numpy as np
 from uvcosim.cosim.slaves.fmu import FmuSlave
 
 H = 0.001  # the communication step of the comparisons (s)
+_PERIOD = np.array([0.1, 0.1, 0.05, 0.02, 0.02, 0.05])  # eta_meas_time's sensor: short periods, so that 300 steps
+_LATENCY = np.array([0.1, 0.1, 0.05, 0.02, 0.02, 0.05])  # see fixes on every channel, each late
 
 
 def python_slave(model_name: str, name: str = "slave", **parameters):
@@ -70,7 +72,9 @@ def recorded_inputs(model_name: str, n: int, seed: int = 3) -> dict[str, np.ndar
     x_d = eta * 0.8 + 0.3
     table = {"eta_meas": eta, "u": rng.normal(0.0, 800.0, (n + 1, 8)), "F_hat": rng.normal(0.0, 0.05, (n + 1, 6)),
              "x1_hat": eta + rng.normal(0.0, 0.01, (n + 1, 6)), "x2_hat": rng.normal(0.0, 0.4, (n + 1, 6)),
-             "x_d": x_d, "x_d_dot": rng.normal(0.0, 0.2, (n + 1, 6)), "nu_hat": rng.normal(0.0, 0.3, (n + 1, 6))}
+             "x_d": x_d, "x_d_dot": rng.normal(0.0, 0.2, (n + 1, 6)), "nu_hat": rng.normal(0.0, 0.3, (n + 1, 6)),
+             # the time of the sample each channel holds (the navigation EKF's): sampled every period, held latency
+             "eta_meas_time": np.maximum(np.floor((t[:, None] - _LATENCY) / _PERIOD + 1e-9) * _PERIOD, 0.0)}
     inputs = {p.name: table[p.name] for p in slave_class(model_of(model_name)).INPUTS}
     # row 0 at the default parameters' initial operating point, which both take at t0 (issue 24)
     for name, value in start_inputs(model_name).items():

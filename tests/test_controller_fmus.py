@@ -90,7 +90,9 @@ def test_the_fmu_agrees_with_the_python_reference_code_to_1e_12(name):
     fmu, py = open_pair(name, 2, backend="python")
     got, expected = run_open_loop(fmu, py, inputs, 0.0, H, n)
     fmu.terminate()
-    assert_relative(got, expected, 1e-12)
+    # the navigation EKF's sequential updates amplify rounding: the numpy filter itself moves by 5e-11 of scale
+    # when its inputs move by one ulp (tests/test_navigation_ekf.py); over these 300 steps 2.9e-10 (current_hat)
+    assert_relative(got, expected, 1e-8 if name == "NavigationEKF" else 1e-12)
 
 
 @pytest.mark.parametrize("name, parameter, value, text", [

@@ -51,8 +51,10 @@ RTOL = 1e-9
 # interpolation at its accumulated time: measured 4.1e-3 (xi_1[3]) and 3.0e-3 over 2 s
 RTOL_NUSSBAUM = 1e-2
 NUSSBAUM = ("NussbaumObserver", "ProposedDigitalController")
+# the navigation EKF's updates amplify rounding (tests/test_navigation_ekf.py): measured 2.1e-9 (noise_hat[3])
+RTOL_NAVIGATION = 1e-7
 FMUS = ["RexROV", "ReferenceTrajectory", "NussbaumObserver", "RegionTrackingController", "BacksteppingController",
-        "HighGainObserver", "ConventionalRegionController", "NoiseAwareRegionController", "ProposedDigitalController"]
+        "HighGainObserver", "ConventionalRegionController", "NoiseAwareRegionController", "ProposedDigitalController", "NavigationEKF"]
 CONTROLLER_INPUTS = {"eta_meas": "plant.eta_meas", "x1_hat": "observer.x1_hat", "x2_hat": "observer.x2_hat",
                      "x_d": "trajectory.x_d", "x_d_dot": "trajectory.x_d_dot"}
 OBSERVER_INPUTS = {"eta_meas": "plant.eta_meas", "u": "controller.u", "F_hat": "controller.F_hat"}
@@ -65,6 +67,8 @@ SOURCES = {
     "NoiseAwareRegionController": ("proposed-fmu", CONTROLLER_INPUTS),  # the proposed loop's controller inputs
     "ProposedDigitalController": ("proposed-fmu", {"eta_meas": "plant.eta_meas"}),
     "BacksteppingController": ("backstepping-fmu", CONTROLLER_INPUTS),
+    "NavigationEKF": ("noise_aware_ekf", {"eta_meas": "plant.eta_meas", "eta_meas_time": "plant.eta_meas_time",
+                                          "u": "thrust_to_observer.u"}),
     "HighGainObserver": ("conventional-fmu", OBSERVER_INPUTS),
     "ConventionalRegionController": ("conventional-fmu", {"eta_meas": "plant.eta_meas", "nu_hat": "observer.nu_hat",
                                                           "x_d": "trajectory.x_d", "x_d_dot": "trajectory.x_d_dot"}),
@@ -208,7 +212,33 @@ def test_closed_loop_inputs_from_our_run(name, checker, built, loop_runs, tmp_pa
         a, b = chk[:, chk_header.index(output)], ours[:, ours_header.index(f"{name}.{output}")]  # ours: slave.var
         scale = np.abs(b).max()
         worst.append((float(np.abs(a - b).max() / scale) if scale > 0 else float(np.abs(a).max()), output))
+    if name == "NavigationEKF":  # every output reads eta_meas: compare them where the checker's lag cannot show
+        worst = _navigation_rows_compared(fmu, chk, chk_header, ours, ours_header, data, sources)
     assert worst, f"{name}: no output without direct feedthrough to compare"
     worst.sort()
-    tolerance = RTOL_NUSSBAUM if name in NUSSBAUM else RTOL
+    tolerance = RTOL_NUSSBAUM if name in NUSSBAUM else RTOL_NAVIGATION if name == "NavigationEKF" else RTOL
     assert worst[-1][0] <= tolerance, f"{name}: checker against our run, largest relative differences {worst[-3:]}"
+
+
+def _navigation_rows_compared(fmu, chk, chk_header, ours, ours_header, data, sources):
+    """The navigation EKF's outputs all read eta_meas and eta_meas_time, but only through the fixes they bring:
+    the checker's row k shows the outputs before the inputs of t_k are set, ours after, while both step with
+    the inputs of t_k. So they agree at every point that brings no new fix (the filter's rule: a channel's
+    sample time moved on by at least min_fix_interval - h/2, navigation_ekf.py); compare those rows."""
+    md = read_model_description(str(fmu))
+    names = [v.name for v in md.modelVariables if v.causality == "input"]
+    times = data[:, [sources[i] for i, n in enumerate(names) if n.startswith("eta_meas_time")]]
+    interval = float(next(v.start for v in md.modelVariables if v.name == "min_fix_interval"))
+    last, quiet = times[0].copy(), []
+    for k in range(len(times)):
+        new = times[k] > last + interval - 0.5 * STEP
+        last[new] = times[k][new]
+        quiet.append(not new.any())
+    rows = np.flatnonzero(quiet)
+    assert 0.5 * len(times) < len(rows) < len(times), f"{len(rows)} of {len(times)} rows bring no fix"
+    worst = []
+    for output in [u.variable.name for u in md.outputs]:
+        a, b = chk[rows, chk_header.index(output)], ours[rows, ours_header.index(f"NavigationEKF.{output}")]
+        scale = np.abs(b).max()
+        worst.append((float(np.abs(a - b).max() / scale) if scale > 0 else float(np.abs(a).max()), output))
+    return worst

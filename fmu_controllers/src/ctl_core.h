@@ -58,7 +58,20 @@ typedef struct {
     ctl_model_t m;
 } ctl_data_t;
 
+/* What a failing call keeps of the model part and restores (fmu_model.h: on failure the data are those of the
+ * call's start). Default: the whole of ctl_model_t. A model with a large history (the navigation EKF's ring of
+ * nodes) defines CTL_KEPT_T, CTL_KEEP(kept, m) and CTL_RESTORE(m, kept) to keep the part its failing calls change
+ * (and CTL_VALIDATE_MODEL with ctl_validate_model, the check of that part in a restored state). */
+#ifndef CTL_KEPT_T
+#define CTL_KEPT_T           ctl_model_t
+#define CTL_KEEP(kept, m)    ((kept) = (m))
+#define CTL_RESTORE(m, kept) ((m) = (kept))
+#endif
+
 static int ctl_check(const ctl_data_t *d, char *err, size_t n);
+#ifdef CTL_VALIDATE_MODEL
+static int ctl_validate_model(const ctl_data_t *d, char *err, size_t n);
+#endif
 static void ctl_prepare(ctl_data_t *d);
 static void ctl_operating_point(ctl_data_t *d);
 static int ctl_start(ctl_data_t *d, double t, char *err, size_t n);
@@ -150,12 +163,13 @@ static int ctl_ensure_evaluated(ctl_data_t *d, char *err, size_t n)
 {
     if (d->evaluated) return 0;
     if (!d->started) { /* provisional: the outputs of a start at the operating point, state untouched */
-        ctl_model_t kept = d->m;
         const double t = ctl_now(d);
         int failed;
+        CTL_KEPT_T kept;
+        CTL_KEEP(kept, d->m);
         ctl_operating_point(d);
         failed = ctl_start(d, t, err, n) || ctl_evaluate(d, t, err, n);
-        d->m = kept;
+        CTL_RESTORE(d->m, kept);
         if (failed) return -1;
     } else if (ctl_evaluate(d, ctl_now(d), err, n)) {
         return -1;
@@ -183,9 +197,10 @@ static int ctl_step(void *data, int64_t h_ns, char *err, size_t n)
     ctl_data_t *d = (ctl_data_t *)data;
     double t;
     if (!d->started) {
-        ctl_model_t kept = d->m;
+        CTL_KEPT_T kept;
+        CTL_KEEP(kept, d->m);
         if (ctl_start_for_good(d, err, n)) {
-            d->m = kept;
+            CTL_RESTORE(d->m, kept);
             d->started = 0;
             d->evaluated = 0;
             return -1;
@@ -199,9 +214,10 @@ static int ctl_step(void *data, int64_t h_ns, char *err, size_t n)
     t = ctl_now(d);
     {
         /* on failure the data are those of the step's start (fmu_model.h) */
-        ctl_model_t before = d->m;
+        CTL_KEPT_T before;
+        CTL_KEEP(before, d->m);
         if (ctl_advance(d, t, (double)h_ns / 1e9, err, n)) {
-            d->m = before;
+            CTL_RESTORE(d->m, before);
             return -1;
         }
     }
@@ -465,6 +481,9 @@ static int ctl_validate(const void *data, int initialized, char *err, size_t n)
 #endif
     (void)i;
     if (initialized && ctl_check(d, err, n)) return -1;
+#ifdef CTL_VALIDATE_MODEL
+    if (ctl_validate_model(d, err, n)) return -1;
+#endif
     return 0;
 }
 
