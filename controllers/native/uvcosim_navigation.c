@@ -219,7 +219,8 @@ static void matmul(int n, const double *A, const double *B, double *C)
  * Qd = Qc T + (F Qc + Qc F^T) T^2/2 + (F^2 Qc + 2 F Qc F^T + Qc F^T^2) T^3/6, symmetrised (navigation_ekf.discretise) */
 static void discretise(int n, const double *F, const double *q, double T, double *Phi, double *Qd)
 {
-    double FT[324], FT2[324], FT3[324], FQ[324], FFQ[324], FQFt[324];
+    double FT[324], FT2[324], FT3[324], FQ[324] = { 0 }, FFQ[324],
+                                        FQFt[324]; /* FQ zeroed: gcc -O1 cannot see n * n <= 324 */
     int i, j, k;
     for (i = 0; i < n * n; i++) FT[i] = F[i] * T;
     matmul(n, FT, FT, FT2);

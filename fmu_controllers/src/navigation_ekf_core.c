@@ -92,29 +92,29 @@ static int ctl_status(const ctl_data_t *d, int status, double t, char *err, size
         snprintf(err, n, "pitch theta = %.17g rad of the estimate: |cos(theta)| < 1e-9, J(eta) is singular at +-90 deg",
                  h->x[4]);
         break;
-    case UVN_NAV_ENONFINITE: snprintf(err, n, "the estimate became non-finite at t = %.17g s", t); break;
+    case UVN_NAV_ENONFINITE: snprintf(err, n, "the estimate became non-finite at t = %.15g s", t); break;
     case UVN_NAV_EGRID:
-        snprintf(err, n, "parameter cov_period = %.17g s is not a multiple of the communication step %.17g s",
+        snprintf(err, n, "parameter cov_period = %.15g s is not a multiple of the communication step %.15g s",
                  d->par[P_cov_period], (double)d->h_ns / 1e9);
         break;
     case UVN_NAV_ESTEP:
         snprintf(err, n,
-                 "communication step %.17g s differs from the first (%.17g s): the covariance grid needs a fixed step",
+                 "communication step %.15g s differs from the first (%.15g s): the covariance grid needs a fixed step",
                  (double)d->h_ns / 1e9, h->h);
         break;
     case UVN_NAV_EHISTORY:
         snprintf(err, n,
-                 "parameters history = %.17g s, cov_period = %.17g s with the communication step %.17g s need more "
+                 "parameters history = %.15g s, cov_period = %.15g s with the communication step %.15g s need more "
                  "than the C kernel's %d nodes or %d steps",
                  d->par[P_history], d->par[P_cov_period], (double)d->h_ns / 1e9, UVN_NAV_MAX_NODES, UVN_NAV_MAX_STEPS);
         break;
     case UVN_NAV_EFIXES:
         snprintf(err, n,
-                 "more than %d fixes describe one covariance node (min_fix_interval = %.17g s is too short for "
-                 "cov_period = %.17g s)",
+                 "more than %d fixes describe one covariance node (min_fix_interval = %.15g s is too short for "
+                 "cov_period = %.15g s)",
                  UVN_NAV_MAX_NODE_FIXES, d->par[P_min_fix_interval], d->par[P_cov_period]);
         break;
-    default: snprintf(err, n, "the navigation kernel failed with status %d at t = %.17g s", status, t);
+    default: snprintf(err, n, "the navigation kernel failed with status %d at t = %.15g s", status, t);
     }
     return -1;
 }
