@@ -31,6 +31,11 @@ def noise_aware_ekf_system() -> Path:
     return SYSTEMS_DIR / "noise_aware_ekf.toml"
 
 
+def noise_aware_ekf_fmu_system() -> Path:
+    """``builtin:noise_aware_ekf-fmu``: the same loop with the plant, path, EKF and controller as FMUs (issue 27)."""
+    return SYSTEMS_DIR / "noise_aware_ekf-fmu.toml"
+
+
 def proposed_fmu_system() -> Path:
     """``builtin:proposed-fmu``: the proposed loop with every slave an FMU (controller-side FMUs)."""
     return SYSTEMS_DIR / "proposed-fmu.toml"

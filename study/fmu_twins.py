@@ -67,6 +67,12 @@ class BacksteppingControllerFmu(_BandedControllerFmu):
     MODEL = "BacksteppingController"
 
 
+class NoiseAwareRegionControllerFmu(_BandedControllerFmu):
+    """``builtin:NoiseAwareRegionController`` (the proposed controller's variant for real sensors) recording its band."""
+
+    MODEL = "NoiseAwareRegionController"
+
+
 SYSTEMS_DIR = Path(__file__).resolve().parent / "systems"
 FMU_LOOPS = ("proposed", "backstepping", "conventional")
 

@@ -75,6 +75,8 @@ SENSING_OBSERVER = {
 # the coupled EKF reads each channel's sample time (eta_meas_time), so it needs no period or latency: it is
 # told only the noise levels (the stationary rms per channel) of the case
 SENSING_OBSERVER[EKF_OBSERVER] = {}
+# an observer FMU that runs the kernel of one of these Python slaves takes the same settings (the same names)
+OBSERVER_FMUS = {"builtin:NavigationEKF": EKF_OBSERVER, "builtin:NavigationEKF_fmi3": EKF_OBSERVER}
 
 
 def _ekf_hints() -> None:
@@ -113,7 +115,7 @@ def sensing_overrides(system: str, sensing: str) -> dict[str, str]:
     import tomllib
     sets = dict(SENSING[sensing])
     slaves = tomllib.loads(system_path(system).read_text()).get("slaves", {})
-    observer = slaves.get("observer", {}).get("python")
+    observer = slaves.get("observer", {}).get("python") or OBSERVER_FMUS.get(slaves.get("observer", {}).get("fmu"))
     if observer in SENSING_OBSERVER:
         sets.update(SENSING_OBSERVER[observer][sensing])
     return sets
