@@ -120,3 +120,30 @@ def test_a_step_the_grid_cannot_take_is_an_fmi_error_not_an_abort():
     with pytest.raises(SlaveError, match=r"input eta_meas_time\[2\] = inf is not finite"):
         fmu.set_input("eta_meas_time", np.array([0.0, np.inf, 0, 0, 0, 0]))
     fmu.terminate()
+
+
+def test_the_all_fmu_loop_equals_the_python_slave_loop(tmp_path):
+    """builtin:noise_aware_ekf-fmu (plant, path, EKF and controller FMUs) against builtin:noise_aware_ekf (Python
+    slaves over the same C kernels), 3 s under the navigation suite with its observer settings: every recorded
+    column the same text (17 digits: the same bits), and the same metrics."""
+    import subprocess
+    import sys
+
+    from uvcosim.study.metrics import case_metrics
+    from uvcosim.study.realistic import KEEP, sensing_overrides
+    runs = {}
+    for system in ("noise_aware_ekf", "noise_aware_ekf-fmu"):
+        cmd = [sys.executable, "-m", "uvcosim.cosim.cli.main", "run", f"builtin:{system}", "--stop-time", "3",
+               "--no-progress", "-o", str(tmp_path / system)]
+        for k, v in sensing_overrides(system, "navigation").items():
+            cmd += ["--set", f"{k}={v}"]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        runs[system] = tmp_path / system
+    for name in ("fast.csv", "slow.csv"):
+        a, b = [(runs[s] / name).read_text().splitlines() for s in runs]
+        assert len(a) == len(b) == {"fast.csv": 3002, "slow.csv": 302}[name]
+        assert a == b, name
+    ma, mb = [case_metrics(runs[s]) for s in runs]
+    assert {k: ma.get(k) for k in KEEP} == {k: mb.get(k) for k in KEEP}
+    assert ma["monitor"]["counts"] == mb["monitor"]["counts"]

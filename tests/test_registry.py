@@ -26,7 +26,7 @@ def uvcosim(*args, cwd=None):
 def test_the_packages_register_the_builtin_fmus_systems_and_commands():
     assert registry.names(registry.FMUS) == ['BacksteppingController', 'BacksteppingController_fmi3', 'ConventionalRegionController', 'ConventionalRegionController_fmi3', 'HighGainObserver', 'HighGainObserver_fmi3', 'NavigationEKF', 'NavigationEKF_fmi3', 'NoiseAwareRegionController', 'NoiseAwareRegionController_fmi3', 'NussbaumObserver', 'NussbaumObserver_fmi3', 'ProposedDigitalController', 'ProposedDigitalController_fmi3', 'ReferenceTrajectory', 'ReferenceTrajectory_fmi3', 'RegionTrackingController', 'RegionTrackingController_fmi3', 'RexROV', 'RexROV_fmi3']  # noqa: E501
     assert registry.names(registry.SYSTEMS) == ["backstepping", "backstepping-fmu", "conventional", "conventional-fmu",
-                                                "noise_aware_ekf", "proposed", "proposed-digital-fmu", "proposed-fmu"]
+                                                "noise_aware_ekf", "noise_aware_ekf-fmu", "proposed", "proposed-digital-fmu", "proposed-fmu"]
     assert registry.names(registry.COMMANDS) == ["build-fmu", "campaign", "reproduce"]
     assert registry.names(registry.CAMPAIGNS) == ["latency", "mismatch", "table2", "table3"]
     assert registry.campaign_path("builtin:table2").name == "table2.toml"
@@ -57,8 +57,8 @@ def test_builtin_fmu_is_the_plant_builders_fmu():
      "unknown built-in FMU 'builtin:BlueROV' (known: " + ", ".join("builtin:" + n for n in ['BacksteppingController', 'BacksteppingController_fmi3', 'ConventionalRegionController', 'ConventionalRegionController_fmi3', 'HighGainObserver', 'HighGainObserver_fmi3', 'NavigationEKF', 'NavigationEKF_fmi3', 'NoiseAwareRegionController', 'NoiseAwareRegionController_fmi3', 'NussbaumObserver', 'NussbaumObserver_fmi3', 'ProposedDigitalController', 'ProposedDigitalController_fmi3', 'ReferenceTrajectory', 'ReferenceTrajectory_fmi3', 'RegionTrackingController', 'RegionTrackingController_fmi3', 'RexROV', 'RexROV_fmi3']) + ")"),  # noqa: E501
     (lambda: registry.system_path("builtin:nope"),
      "unknown shipped system 'builtin:nope' (known: builtin:backstepping, builtin:backstepping-fmu, "
-     "builtin:conventional, builtin:conventional-fmu, builtin:noise_aware_ekf, builtin:proposed, builtin:proposed-digital-fmu, "
-     "builtin:proposed-fmu)"),
+     "builtin:conventional, builtin:conventional-fmu, builtin:noise_aware_ekf, builtin:noise_aware_ekf-fmu, "
+     "builtin:proposed, builtin:proposed-digital-fmu, builtin:proposed-fmu)"),
 ])
 def test_unknown_builtin_names_list_the_known_ones(call, message):
     with pytest.raises(registry.RegistryError) as info:
