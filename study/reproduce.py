@@ -192,6 +192,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=None,
                    help="cases run at the same time (default: the number of cores)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--table3", action="store_true",
+                   help="also Table 3 (issue 27): the three controllers and the variant on the EKF under every sensing "
+                        "case, into OUT/table3/ (uvcosim.study.table3; not part of the default run)")
+    p.add_argument("--table3-seeds", metavar="FILE", default=None,
+                   help="with --table3: run each seed pair of FILE ('noise current' per line, as "
+                        "study/seeds/evaluation_27.txt) and add the band-kept share with its Wilson interval")
     p.add_argument("--sensing", choices=tuple(SENSING_CHOICES), default="ideal",
                    help="a sensing case of docs/sensing.md: ideal (default: the paper's sensor; paper is the same, "
                         "its noise being the with_noise column), acoustic (2 Hz fixes, 0.3 s late), navigation (a "
@@ -430,6 +436,8 @@ def main(argv: list[str] | None = None) -> int:
     steps = args.tf / args.step
     if abs(steps - round(steps)) > 1e-6 * steps:
         parser.error(f"--tf {args.tf!r} s is not a whole number of --step {args.step!r} s ({steps:.6g} steps)")
+    if args.table3_seeds and not (args.table3 and Path(args.table3_seeds).is_file()):
+        parser.error(f"--table3-seeds {args.table3_seeds!r}: needs --table3 and an existing file")
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     if jobs < 1:
         parser.error(f"--jobs {jobs}: expected at least 1")
@@ -504,6 +512,12 @@ def main(argv: list[str] | None = None) -> int:
     if figures:
         print(f"figures:  {len(figures)} PNG in {out}")
     print(f"runs:     {out}/<noise>/<controller>/ ({args.record_format.upper()}, metadata, run.log)")
+    if args.table3:  # issue 27 item 5, behind its option (study/table3.py)
+        from uvcosim.study import table3
+        from uvcosim.study.realistic import read_seed_pairs
+        pairs = read_seed_pairs(args.table3_seeds) if args.table3_seeds else [(args.seed_noise, args.seed_current)]
+        table3.run(out, args.tf, args.step, pairs, jobs, figures=not args.no_figures)
+        print(f"table 3:  {out / 'table3' / 'table3.md'}")
     if failed:
         print(f"uvcosim reproduce: {len(failed)} case(s) failed: {', '.join(failed)} (see their run.log)",
               file=sys.stderr)
