@@ -50,6 +50,10 @@ covariance against that recursion.
 **Outputs without jumps** (``correction_time``, as the per-axis observer's): a 1 Hz acoustic fix is a step in the
 estimate; with correction_time > 0 the outputs take it in as an offset that decays as exp(-t / correction_time).
 
+**Implementations** (docs/navigation.md): the whole filter step in C (controllers/native/uvcosim_navigation.c,
+``backend = "c"``, the default where it builds), which the controller-side FMU ``NavigationEKF`` also runs, and the
+numpy filter of this module (``backend = "python"``), the reference the tests hold the C one to.
+
 Initial state: eta = eta_meas(t0), nu = 0, v_c = 0, d = 0, n = 0; covariance: the pose the first fix (its noise
 stationary and correlated with it), the velocity ``initial_velocity_std``^2 (1 (m/s, rad/s)^2), v_c
 ``initial_current_std``^2 (0.5^2 (m/s)^2), d 0.01^2 (rad/s^2)^2.
@@ -150,8 +154,9 @@ class NavigationEKF(PythonSlave):
                                                                  "enters the outputs (0: at once)"),
         Parameter("initial_velocity_std", 1.0, unit="m/s, rad/s", description="std of the initial body velocity (nu = 0)"),
         Parameter("initial_current_std", 0.5, unit="m/s", description="std of the initial water velocity (v_c = 0)"),
-        Parameter("backend", "auto", description="the model's kernel: 'c' (controllers/native/uvcosim_navigation.c), "
-                                                 "'python' (this module's), 'auto' (c if it builds, else python)"),
+        Parameter("backend", "auto", description="the filter that runs: 'c' (the whole filter in "
+                                                 "controllers/native/uvcosim_navigation.c), 'python' (this module's "
+                                                 "numpy filter, the reference), 'auto' (c if it builds, else python)"),
     ]
     FEEDTHROUGH = {p.name: ["eta_meas", "eta_meas_time"] for p in OUTPUTS}
     backend: str | None = None  # "c" or "python" once set up (metadata may be asked before)
