@@ -60,6 +60,8 @@ def case(model: str) -> dict:
             reals.append((v.valueReference, 0.0005))
         elif v.name.endswith("offset[3]"):  # the path 0.5 m deeper
             reals.append((v.valueReference, float(v.start) - 0.5))
+        elif v.name == "fix_noise[1]":  # the navigation EKF: another x fix weight (its pose_std[1] from the start)
+            reals.append((v.valueReference, 0.05))
         elif v.name in ("amplitude[1]", "omega[1]"):  # path = 'sines': x_d = 1 m sin(0.5 t) along x
             reals.append((v.valueReference, 1.0 if v.name.startswith("amplitude") else 0.5))
     assert reals, f"{model}: no parameter to set"
