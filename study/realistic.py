@@ -121,10 +121,13 @@ def sensing_overrides(system: str, sensing: str) -> dict[str, str]:
     return sets
 
 
-def run_command(system: str, out_dir: Path, tf: float, sets: dict[str, str]) -> list[str]:
+RECORD_FORMAT = "npy"  # the runs' record files: the same float64 rows as CSV (so the same metrics), ~4x less CPU
+
+
+def run_command(system: str, out_dir: Path, tf: float, sets: dict[str, str], record_format: str = RECORD_FORMAT) -> list[str]:
     path = system_path(system)
     cmd = [sys.executable, "-m", "uvcosim.cosim.cli.main", "run", str(path), "--output-dir", str(out_dir), "--stop-time", repr(tf),
-           "--no-progress"]
+           "--record-format", record_format, "--no-progress"]
     for key, value in sets.items():
         cmd += ["--set", f"{key}={value}"]
     return cmd
@@ -162,7 +165,7 @@ def run_many(runs: list[tuple[str, list[str], Path]], jobs: int, keep_files: boo
                 entry["error"] = f"{exc}; log: {(out / 'run.log').read_text(errors='replace')[-400:]}"
             results[name] = entry
             if not keep_files:
-                for f in out.glob("*.csv"):
+                for f in [*out.glob("*.csv"), *out.glob("*.npy")]:
                     f.unlink()
             print(f"{name}: rc {proc.returncode}, reach true {entry.get('region_reachable_true')}, "
                   f"worst {entry.get('worst_ratio_true')}, energy {entry.get('energy_N2s')}", flush=True)
@@ -234,6 +237,8 @@ def main(argv: list[str] | None = None) -> int:
         q.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
         q.add_argument("--out", required=True)
         q.add_argument("--keep-files", action="store_true")
+        q.add_argument("--record-format", choices=("npy", "csv"), default=RECORD_FORMAT,
+                       help="format of each run's record files (deleted once its metrics are read, unless --keep-files)")
     sub.choices["seeds"].add_argument("--seeds", default="1-50", help="noise seeds, e.g. 1-50 or 2,3,4")
     sub.choices["seeds"].add_argument("--seeds-file", help="a file of seed pairs (study/seeds/*.txt: 'noise current' "
                                       "per line); overrides --seeds and varies the current's seed too")
@@ -253,16 +258,17 @@ def main(argv: list[str] | None = None) -> int:
         for noise_seed, current_seed in read_seed_pairs(args.seeds_file):
             name = f"seed{noise_seed}_{current_seed}"
             sets = {**base, "plant.seed_noise": str(noise_seed), "plant.seed_current": str(current_seed)}
-            runs.append((name, run_command(args.system, out / name, args.tf, sets), out / name))
+            runs.append((name, run_command(args.system, out / name, args.tf, sets, args.record_format), out / name))
     elif args.command == "seeds":
         for seed in _seeds(args.seeds):
             sets = {**base, "plant.seed_noise": str(seed)}
-            runs.append((f"seed{seed}", run_command(args.system, out / f"seed{seed}", args.tf, sets), out / f"seed{seed}"))
+            runs.append((f"seed{seed}", run_command(args.system, out / f"seed{seed}", args.tf, sets, args.record_format),
+                         out / f"seed{seed}"))
     else:
         for lat in (float(x) for x in args.latencies.split(",")):
             sets = {**base, "plant.seed_noise": str(args.seed_noise), "plant.sensor_latency": repr([lat] * 6),
                     "plant.sensor_period": repr([args.period] * 6)}
-            runs.append((f"latency{lat:g}", run_command(args.system, out / f"latency{lat:g}", args.tf, sets),
+            runs.append((f"latency{lat:g}", run_command(args.system, out / f"latency{lat:g}", args.tf, sets, args.record_format),
                          out / f"latency{lat:g}"))
     t0 = time.monotonic()
     results = run_many(runs, args.jobs, args.keep_files)
