@@ -343,7 +343,7 @@ class NavigationEKF(PythonSlave):
         if name in ("eta_meas", "eta_meas_time"):
             (self._y if name == "eta_meas" else self._yt)[:] = value
             self._fresh = True
-            if self._c is not None and getattr(self, "_c_started", False):
+            if getattr(self, "_c", None) is not None and getattr(self, "_c_started", False):
                 self._c.set_meas(self._cs, _ptr(self._y), _ptr(self._yt))
         else:
             super().set_input(name, value)
@@ -527,7 +527,7 @@ class NavigationEKF(PythonSlave):
             raise ValueError(f"{self.name}: the estimate became non-finite at t = {t + h:.6g} s")
 
     def metadata(self) -> dict:
-        if self._c is not None and getattr(self, "_c_started", False):
+        if getattr(self, "_c", None) is not None and getattr(self, "_c_started", False):
             fixes, dropped = ctypes.c_int64(), ctypes.c_int64()
             self._c.counts(self._cs, ctypes.byref(fixes), ctypes.byref(dropped))
             self.fixes, self.late_fixes_dropped = fixes.value, dropped.value

@@ -318,3 +318,9 @@ def test_the_c_filter_refuses_what_it_cannot_keep():
         s.evaluate(0.0)
         with pytest.raises(ValueError, match="cov_period = 0.015 s is not a multiple of the communication step 0.01"):
             s.advance(0.0, 0.01)
+
+
+def test_metadata_before_setup():
+    """A host (the campaigns' run_info) may ask a slave's metadata before its setup."""
+    meta = NavigationEKF("obs").metadata()
+    assert meta["backend"] is None and meta["fixes"] == 0
