@@ -19,6 +19,8 @@ import numpy as np
 import pytest
 import scipy.stats
 
+from navigation_inputs import recorded_inputs
+
 from uvcosim.controllers.hydrodynamic_observer import axis_model
 from uvcosim.controllers.navigation_ekf import I_D, I_N, I_N1, I_NU, I_VC, NX, NavigationEKF, _ptr, noise_intensity
 from uvcosim.controllers.vehicle import J_apply, J_inv_apply, default_vehicle_file, load_hydrodynamics, rotation_matrix
@@ -232,33 +234,6 @@ def test_in_the_loop_it_takes_exactly_the_fixes_the_sensor_delivers(tmp_path):
 # ------------------------------------------------------------------------------------------------------------
 # the whole filter in C (uvcosim_navigation.c) against the numpy filter, on the same recorded inputs
 # ------------------------------------------------------------------------------------------------------------
-NAV_PERIOD = (1.0, 1.0, 0.1, 0.02, 0.02, 0.05)  # the navigation suite's timing (study/sensing.py)
-NAV_LATENCY = (1.0, 1.0, 0.1, 0.02, 0.02, 0.05)
-
-
-def recorded_inputs(t_end, h=0.001, seed=1, period=NAV_PERIOD, latency=NAV_LATENCY):
-    """(eta_meas, eta_meas_time, u) at every communication point: a moving pose sampled per channel at its
-    period, delivered its latency late and held (the plant's sensor rule, docs/plant.md), a sinusoidal thrust."""
-    rng = np.random.default_rng(seed)
-    held, held_t = np.zeros(6), np.zeros(6)
-    pending: list[list[tuple[float, float]]] = [[] for _ in range(6)]
-    rows = []
-    steps = int(round(t_end / h))
-    for k in range(steps + 1):
-        t = k * h
-        for c in range(6):
-            while pending[c] and pending[c][0][0] + latency[c] <= t + 1e-9:
-                held_t[c], held[c] = pending[c].pop(0)
-        rows.append((held.copy(), held_t.copy(), 300.0 * np.sin(0.7 * t + np.arange(8))))
-        t1 = (k + 1) * h
-        pose = np.array([0.3 * math.sin(0.2 * t1), 0.2 * math.cos(0.15 * t1), 0.1 * t1, 0.01 * math.sin(t1),
-                         0.02 * math.sin(0.5 * t1), 0.3 * math.sin(0.1 * t1)])
-        for c in range(6):
-            if period[c] == 0 or abs(t1 / period[c] - round(t1 / period[c])) < 1e-9:
-                pending[c].append((t1, pose[c] + rng.normal() * 0.01))
-    return rows
-
-
 def replay(s, rows, h=0.001, every=50):
     """Feed the rows to the slave s as a master does; (x, P, outputs) every ``every`` points."""
     seen = []

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
-from test_navigation_ekf import recorded_inputs
+from navigation_inputs import recorded_inputs
 
 from uvcosim.cosim.slaves.fmu import FmuSlave
 from uvcosim.cosim.system.slave import SlaveError
