@@ -19,6 +19,8 @@ import numpy as np
 import pytest
 import scipy.stats
 
+from navigation_inputs import recorded_inputs
+
 from uvcosim.controllers.hydrodynamic_observer import axis_model
 from uvcosim.controllers.navigation_ekf import I_D, I_N, I_N1, I_NU, I_VC, NX, NavigationEKF, _ptr, noise_intensity
 from uvcosim.controllers.vehicle import J_apply, J_inv_apply, default_vehicle_file, load_hydrodynamics, rotation_matrix
@@ -227,3 +229,73 @@ def test_in_the_loop_it_takes_exactly_the_fixes_the_sensor_delivers(tmp_path):
     # the sensor's rule: channel c delivers its samples k * period (k >= 1) at k * period + latency <= t_end
     want = sum(int(math.floor((t_end - lat) / per + 1e-9)) for per, lat in zip(case.period, case.latency))
     assert fixes == want, (fixes, want)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# the whole filter in C (uvcosim_navigation.c) against the numpy filter, on the same recorded inputs
+# ------------------------------------------------------------------------------------------------------------
+def replay(s, rows, h=0.001, every=50):
+    """Feed the rows to the slave s as a master does; (x, P, outputs) every ``every`` points."""
+    seen = []
+    for k, (y, yt, u) in enumerate(rows):
+        t = k * h
+        s.set_input("eta_meas", y)
+        s.set_input("eta_meas_time", yt)
+        s.set_input("u", u)
+        if k == 0:
+            s.initialize(0.0)
+        s.evaluate(t)
+        if k % every == 0:
+            seen.append(np.concatenate([s._x, s._P.ravel(), *[np.ravel(v) for v in s.out.values()]]))
+        if k < len(rows) - 1:
+            s.advance(t, h)
+    return np.array(seen)
+
+
+def test_the_c_filter_is_the_numpy_filter():
+    """Mean, covariance and every output of the C filter (backend 'c') against the numpy one ('python'), given the
+    C Jacobian (the model and its Jacobian are checked above): 3 s of the navigation suite's timing, so the 1 s late
+    acoustic fixes re-run 100 nodes. Measured: x 4.6e-11, P 1.2e-11 of their largest values, the same as the numpy
+    filter's own change when every input moves by one ulp (5.1e-11, 1.2e-11): the sequential updates with small
+    fix noise amplify rounding, so agreement to 1e-12 is below what this computation can give."""
+    rows = recorded_inputs(3.0)
+    c = make("c", correction_time=0.5)
+    py = make("python", correction_time=0.5)
+    py.jacobian = c.jacobian
+    a, b = replay(c, rows), replay(py, rows)
+    scale = np.maximum(np.abs(b).max(axis=0), 1e-300)
+    nx = NX + NX * NX
+    assert np.max(np.abs(a[:, :NX] - b[:, :NX]) / scale[:NX]) < 5e-10
+    assert np.max(np.abs(a[:, NX:nx] - b[:, NX:nx])) < 1e-10 * np.max(scale[NX:nx])
+    assert np.max(np.abs(a[:, nx:] - b[:, nx:]) / scale[nx:]) < 5e-10
+    assert c.metadata()["fixes"] == py.metadata()["fixes"] == 390
+    assert c.metadata()["late_fixes_dropped"] == py.metadata()["late_fixes_dropped"] == 0
+    # and with the numpy filter's own Jacobian: forward differences of rates that differ in the last bit
+    py2 = make("python", correction_time=0.5)
+    d = replay(py2, rows)
+    assert np.max(np.abs(a[:, :NX] - d[:, :NX]) / scale[:NX]) < 5e-9
+    # the comparison can fail: one fix weight changed by 1e-6 shows
+    py3 = make("python", correction_time=0.5, fix_noise=[0.02 * (1 + 1e-6)] + [0.02] * 5)
+    py3.jacobian = c.jacobian
+    e = replay(py3, rows)
+    assert np.max(np.abs(a[:, :NX] - e[:, :NX]) / scale[:NX]) > 1e-8
+
+
+def test_the_c_filter_refuses_what_it_cannot_keep():
+    with pytest.raises(ValueError, match="history = 5.0 s, cov_period = 0.01 s: the C kernel keeps at most 254"):
+        make("c", history=5.0)
+    assert make("python", history=5.0).backend == "python"
+    for backend in ("c", "python"):
+        s = make(backend, cov_period=0.015)
+        for name, value in (("eta_meas", np.zeros(6)), ("eta_meas_time", np.zeros(6)), ("u", np.zeros(8))):
+            s.set_input(name, value)
+        s.initialize(0.0)
+        s.evaluate(0.0)
+        with pytest.raises(ValueError, match="cov_period = 0.015 s is not a multiple of the communication step 0.01"):
+            s.advance(0.0, 0.01)
+
+
+def test_metadata_before_setup():
+    """A host (the campaigns' run_info) may ask a slave's metadata before its setup."""
+    meta = NavigationEKF("obs").metadata()
+    assert meta["backend"] is None and meta["fixes"] == 0

@@ -69,7 +69,22 @@ typedef struct {
     ctl_model_t m;
 } ctl_data_t;
 
+/* What a failing call keeps of the model part and restores (fmu_model.h: on failure the data are those of the
+ * call's start). Default: the whole of ctl_model_t. A model with a large history (the navigation EKF's ring of
+ * nodes) defines CTL_KEPT_T, CTL_KEEP(kept, m) and CTL_RESTORE(m, kept) to keep the part its failing calls change
+ * (and CTL_VALIDATE_MODEL with ctl_validate_model, the check of that part in a restored state). */
+#ifdef CTL_KEPT_T
+#define CTL_KEEPS_PART /* a doStep keeps that part too, not the part from CTL_MUTABLE_FROM on */
+#else
+#define CTL_KEPT_T           ctl_model_t
+#define CTL_KEEP(kept, m)    ((kept) = (m))
+#define CTL_RESTORE(m, kept) ((m) = (kept))
+#endif
+
 static int ctl_check(const ctl_data_t *d, char *err, size_t n);
+#ifdef CTL_VALIDATE_MODEL
+static int ctl_validate_model(const ctl_data_t *d, char *err, size_t n);
+#endif
 static void ctl_prepare(ctl_data_t *d);
 static void ctl_operating_point(ctl_data_t *d);
 static int ctl_start(ctl_data_t *d, double t, char *err, size_t n);
@@ -161,12 +176,13 @@ static int ctl_ensure_evaluated(ctl_data_t *d, char *err, size_t n)
 {
     if (d->evaluated) return 0;
     if (!d->started) { /* provisional: the outputs of a start at the operating point, state untouched */
-        ctl_model_t kept = d->m;
         const double t = ctl_now(d);
         int failed;
+        CTL_KEPT_T kept;
+        CTL_KEEP(kept, d->m);
         ctl_operating_point(d);
         failed = ctl_start(d, t, err, n) || ctl_evaluate(d, t, err, n);
-        d->m = kept;
+        CTL_RESTORE(d->m, kept);
         if (failed) return -1;
     } else if (ctl_evaluate(d, ctl_now(d), err, n)) {
         return -1;
@@ -194,9 +210,10 @@ static int ctl_step(void *data, int64_t h_ns, char *err, size_t n)
     ctl_data_t *d = (ctl_data_t *)data;
     double t;
     if (!d->started) {
-        ctl_model_t kept = d->m;
+        CTL_KEPT_T kept;
+        CTL_KEEP(kept, d->m);
         if (ctl_start_for_good(d, err, n)) {
-            d->m = kept;
+            CTL_RESTORE(d->m, kept);
             d->started = 0;
             d->evaluated = 0;
             return -1;
@@ -212,6 +229,13 @@ static int ctl_step(void *data, int64_t h_ns, char *err, size_t n)
     if (ctl_advance(d, t, (double)h_ns / 1e9, err, n)) return -1;
 #else
     {
+#ifdef CTL_KEEPS_PART
+        /* on failure the data are those of the step's start (fmu_model.h): the model's own kept part */
+        CTL_KEPT_T before;
+        CTL_KEEP(before, d->m);
+        if (ctl_advance(d, t, (double)h_ns / 1e9, err, n)) {
+            CTL_RESTORE(d->m, before);
+#else
         /* on failure the data are those of the step's start (fmu_model.h): what an advance may
          * change is kept, from CTL_MUTABLE_FROM on (the parameters before it a step never writes) */
         unsigned char before[sizeof(ctl_model_t) - CTL_MUTABLE_OFFSET];
@@ -219,6 +243,7 @@ static int ctl_step(void *data, int64_t h_ns, char *err, size_t n)
         memcpy(before, mutable_part, sizeof(before));
         if (ctl_advance(d, t, (double)h_ns / 1e9, err, n)) {
             memcpy(mutable_part, before, sizeof(before));
+#endif
             return -1;
         }
     }
@@ -483,6 +508,9 @@ static int ctl_validate(const void *data, int initialized, char *err, size_t n)
 #endif
     (void)i;
     if (initialized && ctl_check(d, err, n)) return -1;
+#ifdef CTL_VALIDATE_MODEL
+    if (ctl_validate_model(d, err, n)) return -1;
+#endif
     return 0;
 }
 
