@@ -2,8 +2,8 @@
 the glibc ``pow`` they replace, on random and edge inputs: within 1e-15 relative (issue 29 item 1).
 
 sig(x, a) = sign(x)|x|^a of the observer (9) and the controllers (29), (54), (55) with the paper's
-exponents 1/2, 1/3 and 3/2, and the cubes of (51) and (54), were glibc ``pow`` calls; they are now
-sqrt(x), a cube root of its own (root3), x sqrt(x) and x x x, whose roundings differ from pow's by
+exponents 1/2, 1/3 and 3/2, and the cubes of (51) and (54), are glibc ``pow`` calls; built with
+-DUVCOSIM_CHEAP_POWERS (opt-in: the closed loop amplifies their rounding) they are sqrt(x), a cube root of its own (root3), x sqrt(x) and x x x, whose roundings differ from pow's by
 about one unit in the last place. A harness compiled here includes the kernel's source, so the very
 functions the FMUs and the Python slaves' C kernels run are evaluated next to ``pow`` on the same
 inputs (docs/component_set.md, "Powers")."""
@@ -54,7 +54,7 @@ def harness(tmp_path_factory):
     exe = work / "harness"
     # the FMUs' flags (fmi_layer/build.py: -O3; the kernel's -ffp-contract=off)
     subprocess.run([compiler(), "-std=c99", "-O3", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror",
-                    "-Wno-unused-function", f"-I{SOURCE_DIR}", "-o", str(exe), str(work / "harness.c"), "-lm"],
+                    "-Wno-unused-function", "-DUVCOSIM_CHEAP_POWERS", f"-I{SOURCE_DIR}", "-o", str(exe), str(work / "harness.c"), "-lm"],
                    check=True, capture_output=True, text=True)
     return exe, work
 

@@ -22,6 +22,11 @@ int uvn_sizeof_controller_params(void) { return (int)sizeof(uvn_controller_param
 
 static double sign_of(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0); }
 
+/* The cheaper powers below change results by at most 2.3e-16 relative per call, but the closed loop
+ * amplifies that to 1e-2 within seconds (as it does a one-ulp change of the start pose), so records,
+ * metrics.json and the evaluations in docs would no longer be reproduced bit for bit: they are opt-in,
+ * -DUVCOSIM_CHEAP_POWERS (docs/component_set.md, "Powers"). */
+#ifdef UVCOSIM_CHEAP_POWERS
 /* x^(1/3) as pow(x, 1.0 / 3.0) for x in [2^-1000, 2^1000] (pow itself elsewhere): the cube root
  * of x = f 2^e (f in [1, 2)) is 2^k cbrt(m) with e = 3k + rem, m = f 2^rem in [1, 8); cbrt(m) from
  * a quadratic in f (relative error 1.3e-3), one Halley and one Newton step; then the factor
@@ -63,6 +68,9 @@ static inline double power(double x, double y)
     if (y == 3.0 && x >= 1e-100 && x <= 1e100) return x * x * x;
     return pow(x, y);
 }
+#else
+static inline double power(double x, double y) { return pow(x, y); }
+#endif
 
 /* x^3 of any sign, as pow(x, 3.0) within 2.3e-16 relative (see power). */
 static inline double cube(double x) { return x < 0.0 ? -power(-x, 3.0) : power(x, 3.0); }
