@@ -3,9 +3,10 @@ the glibc ``pow`` they replace, on random and edge inputs: within 1e-15 relative
 
 sig(x, a) = sign(x)|x|^a of the observer (9) and the controllers (29), (54), (55) with the paper's
 exponents 1/2, 1/3 and 3/2, and the cubes of (51) and (54), are glibc ``pow`` calls; built with
--DUVCOSIM_CHEAP_POWERS (opt-in: the closed loop amplifies their rounding) they are sqrt(x), a cube root of its own (root3), x sqrt(x) and x x x, whose roundings differ from pow's by
-about one unit in the last place. A harness compiled here includes the kernel's source, so the very
-functions the FMUs and the Python slaves' C kernels run are evaluated next to ``pow`` on the same
+-DUVCOSIM_CHEAP_POWERS (opt-in: the closed loop amplifies their rounding) they are sqrt(x), a cube
+root of its own (root3), x sqrt(x) and x x x, whose roundings differ from pow's by about one unit
+in the last place. A harness compiled here includes the kernel's source with that define, so the
+very functions the opt-in build runs are evaluated next to ``pow`` on the same
 inputs (docs/component_set.md, "Powers")."""
 from __future__ import annotations
 
