@@ -6,27 +6,44 @@ simulated by rumoca at a tight tolerance; the co-simulated loop is the kit's own
 steps h, with the Gauss-Seidel and the Jacobi exchange. Both run without current and noise (the
 Modelica plant's random streams are not the FMU's) from the paper's initial state over [0, tf].
 
+The reference's solver: rumoca's implicit ``bdf`` (default) or its explicit ``rk-like``. The Nussbaum
+observer's sign(Delta1) and |Delta1|^p (p < 1) terms make both crawl once Delta1 reaches 0 (the
+explicit solver: 2,324 s of wall time for 0.5 s of the proposed loop), so for the proposed and the
+backstepping loop the reference runs the observer with its Modelica-only parameter ``smoothing`` = w
+(default 1e-6): sig(x, p) -> x (x^2 + w^2)^((p - 1)/2), sign(x) -> x / sqrt(x^2 + w^2), which a stiff
+solver integrates in seconds. ``--check-reference`` measures what that and the tolerance cost: the
+same reference at w / 10 and at tolerance / 100, and (``--exact-window T``) the exact law (w = 0,
+``rk-like``) over [0, T].
+
 Per run, on the 10 ms grid of the reference: the largest pose difference max |eta_cosim - eta_mo| (m or
 rad, over the six components), the largest thrust difference max |u_cosim - u_mo| (N), the energy
 sum_j int u_j^2 dt of both (trapezoid rule on each run's own grid; the Modelica loop integrates it as a
-state), the worst true |e|/b of (51) and its verdict (uvcosim.study.metrics.region_check), and the
-observed order of convergence p between successive h: log(d(h1)/d(h2)) / log(h1/h2).
+state), the worst true |e|/b of (51) and its verdict (uvcosim.study.metrics.region_check), the
+observed order of convergence p between successive h: log(d(h1)/d(h2)) / log(h1/h2), and the same
+differences by time window (:data:`WINDOWS`: the start, the Nussbaum seeking phase 15-28 s, the rest),
+position (m) and angles (rad) apart.
 
 Command line (CPU-heavy: run under nice)::
 
-    python -m uvcosim.study.modelica_convergence --loop proposed --stop-time 1 --output results/convergence
-    python -m uvcosim.study.modelica_convergence --loop conventional --stop-time 5 --tolerance 1e-8 \\
+    python -m uvcosim.study.modelica_convergence --loop proposed --stop-time 200 --output results/convergence
+    python -m uvcosim.study.modelica_convergence --loop backstepping --stop-time 200 --check-reference
+    python -m uvcosim.study.modelica_convergence --loop conventional --stop-time 20 --solver rk-like \\
         --steps 0.01 0.005 0.002 0.001 0.0005 0.0002 --exchange gauss-seidel jacobi
 
-It writes ``<output>/<loop>.json`` and prints a Markdown table; ``--figure A.json B.json`` draws
-``<output>/modelica_convergence.png`` from such reports. The package ``modelica/UVCosim`` is read
-from the source checkout (``--package`` to point elsewhere).
+It writes ``<output>/<loop>.json`` and prints Markdown tables; ``--figure A.json B.json`` draws
+``<output>/modelica_convergence.png`` from such reports. The reference is kept in
+``<output>/<loop>_reference_<key>.npz`` and reused by a later run with the same settings and package
+(``--fresh-reference`` recomputes it); the co-simulated runs (NPY records) are deleted once compared
+(``--keep-runs`` keeps them). The package ``modelica/UVCosim`` is read from the source checkout
+(``--package`` to point elsewhere).
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
+import shutil
 import subprocess
 import sys
 import time
@@ -34,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uvcosim.study.metrics import energy, read_csv, region_check
+from uvcosim.study.metrics import energy, read_record, region_check
 
 LOOPS = {"proposed": "ProposedLoop", "backstepping": "BacksteppingLoop", "conventional": "ConventionalLoop"}
 STEPS = (0.01, 0.005, 0.002, 0.001, 0.0005, 0.0002)
@@ -44,53 +61,139 @@ DEFAULT_PACKAGE = Path(__file__).resolve().parent.parent / "modelica" / "UVCosim
 SYSTEMS = Path(__file__).resolve().parent / "systems"
 
 
-def modelica_reference(loop: str, tf: float, tol: float, package: Path = DEFAULT_PACKAGE) -> dict:
-    """The monolithic loop by rumoca (explicit solver, rtol = atol = tol), on the GRID: t, eta, u, energy."""
-    import rumoca
+NUSSBAUM_LOOPS = ("proposed", "backstepping")  # the loops whose observer takes ``smoothing``
+SOLVERS = ("bdf", "rk-like")
+DEFAULT_SMOOTHING = 1e-6  # m, rad: the observer's smoothing width w in the reference (Nussbaum loops)
+# (start, end) s: the start, the Nussbaum seeking phase where an earlier comparison found 0.12 m / 0.16 rad
+# (issue 28), the rest of the paper's 200 s
+WINDOWS = ((0.0, 15.0), (15.0, 28.0), (28.0, 200.0))
+
+
+def reference_source(loop: str, smoothing: float) -> str:
+    """The Modelica model of the reference: the example with current and noise off (and the smoothing)."""
+    modifiers = "current_enabled = false, noise_enabled = false"
+    if loop in NUSSBAUM_LOOPS and smoothing > 0:
+        modifiers += f", observer(smoothing = {smoothing!r})"
+    return f"model Loop\n  extends UVCosim.Examples.{LOOPS[loop]}({modifiers});\nend Loop;\n"
+
+
+def _package_digest(package: Path) -> str:
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.mo")):
+        digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+def modelica_reference(loop: str, tf: float, tol: float, package: Path = DEFAULT_PACKAGE, solver: str = "bdf",
+                       smoothing: float = DEFAULT_SMOOTHING, cache_dir: Path | None = None, reuse: bool = True) -> dict:
+    """The monolithic loop by rumoca (rtol = atol = tol), on the GRID: t, eta, x_d, u, energy, wall_s.
+
+    With ``cache_dir``, the result is kept there as an .npz named by the settings and the package's
+    digest, and (``reuse``) read back instead of simulating again.
+    """
     if not (package / "package.mo").is_file():
         raise SystemExit(f"modelica_convergence: no Modelica package at {package} (use --package)")
+    if solver not in SOLVERS:
+        raise ValueError(f"modelica_convergence: solver {solver!r} is not one of {SOLVERS}")
+    if loop not in NUSSBAUM_LOOPS:
+        smoothing = 0.0
+    key = f"{tf:g}_{solver}_{tol:g}_{smoothing:g}_{_package_digest(package)}"
+    cached = None if cache_dir is None else Path(cache_dir) / f"{loop}_reference_{key}.npz"
+    if cached is not None and reuse and cached.is_file():
+        with np.load(cached) as data:
+            return {k: (data[k] if data[k].ndim else data[k].item()) for k in data.files} | {"solver": solver, "cached": str(cached)}
+    import rumoca
     session = rumoca.Session(roots=[str(package.parent)])
-    source = f"model Loop\n  extends UVCosim.Examples.{LOOPS[loop]}(current_enabled = false, noise_enabled = false);\nend Loop;\n"
-    model = session.loads(source, model="Loop")
+    model = session.loads(reference_source(loop, smoothing), model="Loop")
     start = time.perf_counter()
-    result = model.simulate((0.0, tf), dt=GRID, config=rumoca.SimConfig(solver="rk-like", rtol=tol, atol=tol))
+    result = model.simulate((0.0, tf), dt=GRID, config=rumoca.SimConfig(solver=solver, rtol=tol, atol=tol))
     wall = time.perf_counter() - start
     t_all = np.asarray(result.time)
     grid = np.arange(0, int(round(tf / GRID)) + 1) * GRID
     idx = np.searchsorted(t_all, grid + 1e-9) - 1  # the value after an event at a grid point
+    if np.max(np.abs(t_all[idx] - grid)) > 1e-9:
+        raise RuntimeError(f"the Modelica run ({solver}) does not report the {GRID} s grid up to {tf} s")
 
     def cols(name, n):
         return np.column_stack([np.asarray(result[f"{name}[{i + 1}]"])[idx] for i in range(n)])
-    return {"t": grid, "eta": cols("plant.eta", 6), "x_d": cols("trajectory.x_d", 6), "u": cols("controller.u", 8),
-            "energy": float(np.asarray(result["energy"])[-1]), "wall_s": wall, "tolerance": tol}
+    ref = {"t": grid, "eta": cols("plant.eta", 6), "x_d": cols("trajectory.x_d", 6), "u": cols("controller.u", 8),
+           "energy": float(np.asarray(result["energy"])[-1]), "wall_s": wall, "tolerance": tol, "smoothing": smoothing}
+    if cached is not None:
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(cached, **ref)
+    return ref | {"solver": solver}
 
 
 def cosim_run(loop: str, tf: float, h: float, exchange: str, out: Path) -> dict:
-    """``uvcosim run`` of the loop's system file without current and noise; its fast.csv on its own grid."""
+    """``uvcosim run`` of the loop's system file without current and noise; its fast record on its own grid."""
     cmd = [sys.executable, "-m", "uvcosim.cosim.cli.main", "run", str(SYSTEMS / f"{loop}.toml"), "--stop-time", repr(tf),
            "--step", repr(h), "--exchange", exchange, "--set", "plant.current_enabled=false",
-           "--set", "plant.noise_enabled=false", "--no-progress", "-o", str(out)]
+           "--set", "plant.noise_enabled=false", "--no-progress", "--no-warnings", "--record-format", "npy", "-o", str(out)]
+    start = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
-    table = read_csv(out / "fast.csv")
+    table = read_record(out / "fast.npy")
 
     def group(name, n):
         return np.column_stack([table.columns[f"{name}[{i + 1}]"] for i in range(n)])
-    return {"t": table.time, "eta": group("plant.eta", 6), "u": group("controller.u", 8), "x_d": group("trajectory.x_d", 6)}
+    return {"t": table.time, "eta": group("plant.eta", 6), "u": group("controller.u", 8), "x_d": group("trajectory.x_d", 6),
+            "wall_s": time.perf_counter() - start}
+
+
+def _windows(tf: float) -> list[tuple[float, float]]:
+    return [(a, min(b, tf)) for a, b in WINDOWS if a < tf]
+
+
+def differences(ref: dict, t: np.ndarray, eta: np.ndarray, u: np.ndarray) -> dict:
+    """Largest differences of (eta, u) on ref's grid from the reference: overall and by window."""
+    d_eta = np.abs(eta - ref["eta"])
+    d_u = np.abs(u - ref["u"])
+    k_eta = np.unravel_index(np.argmax(d_eta), d_eta.shape)
+    out = {"pose": float(d_eta.max()), "pose_time": float(t[k_eta[0]]), "pose_component": int(k_eta[1]) + 1,
+           "thrust": float(d_u.max()), "windows": []}
+    for a, b in _windows(float(t[-1])):
+        sel = (t >= a - 1e-9) & (t <= b + 1e-9)
+        out["windows"].append({"t0": a, "t1": b, "position": float(d_eta[sel, :3].max()), "angle": float(d_eta[sel, 3:].max()),
+                               "thrust": float(d_u[sel].max())})
+    # the largest pose difference per second, for the figure's time panel
+    per_s = max(1, int(round(1.0 / GRID)))
+    n = (len(t) - 1) // per_s
+    out["trace"] = [float(d_eta[k * per_s:(k + 1) * per_s + 1].max()) for k in range(n)] if n else [float(d_eta.max())]
+    return out
 
 
 def compare(ref: dict, run: dict) -> dict:
     idx = np.searchsorted(run["t"], ref["t"] - 1e-9)
-    if np.max(np.abs(run["t"][idx] - ref["t"])) > 1e-9:
+    if idx[-1] >= len(run["t"]) or np.max(np.abs(run["t"][idx] - ref["t"])) > 1e-9:
         raise RuntimeError("the co-simulated run does not reach the comparison grid")
-    d_eta = np.abs(run["eta"][idx] - ref["eta"])
-    d_u = np.abs(run["u"][idx] - ref["u"])
     check = region_check(run["t"], run["eta"] - run["x_d"])
-    k_eta = np.unravel_index(np.argmax(d_eta), d_eta.shape)
-    return {"pose": float(d_eta.max()), "pose_time": float(ref["t"][k_eta[0]]), "pose_component": int(k_eta[1]) + 1,
-            "thrust": float(d_u.max()), "energy": energy(run["t"], run["u"]),
-            "worst_ratio": check["worst_ratio"], "reachable": check["reachable"]}
+    return {**differences(ref, ref["t"], run["eta"][idx], run["u"][idx]), "energy": energy(run["t"], run["u"]),
+            "worst_ratio": check["worst_ratio"], "reachable": check["reachable"], "wall_s": run["wall_s"]}
+
+
+def reference_check(loop: str, tf: float, tol: float, package: Path, solver: str, smoothing: float, ref: dict,
+                    cache_dir: Path | None, exact_window: float | None) -> list[dict]:
+    """The reference's own error: the same reference with w / 10, with tolerance / 100 and (over
+    [0, exact_window]) the exact law by the explicit solver, each against ``ref``."""
+    variants = []
+    if loop in NUSSBAUM_LOOPS and smoothing > 0:
+        variants.append(("smoothing / 10", tf, solver, tol, smoothing / 10))
+    variants.append(("tolerance / 100", tf, solver, tol / 100, smoothing))
+    if exact_window:
+        variants.append(("exact law, rk-like", min(exact_window, tf), "rk-like", tol, 0.0))
+    out = []
+    for label, t_end, s_name, s_tol, s_w in variants:
+        other = modelica_reference(loop, t_end, s_tol, package, s_name, s_w, cache_dir)
+        n = len(other["t"])
+        sub = {"t": ref["t"][:n], "eta": ref["eta"][:n], "u": ref["u"][:n]}
+        diff = differences(sub, sub["t"], other["eta"], other["u"])
+        out.append({"variant": label, "tf": t_end, "solver": s_name, "tolerance": s_tol, "smoothing": s_w,
+                    "wall_s": other["wall_s"], "pose": diff["pose"], "pose_time": diff["pose_time"],
+                    "thrust": diff["thrust"], "windows": diff["windows"],
+                    "energy_rel": (other["energy"] - ref["energy"]) / ref["energy"] if t_end == tf else None})
+        print(f"reference check {label}: {out[-1]}", file=sys.stderr, flush=True)
+    return out
 
 
 def observed_orders(rows: list[dict], key: str) -> list[float | None]:
@@ -101,29 +204,62 @@ def observed_orders(rows: list[dict], key: str) -> list[float | None]:
     return out
 
 
+def _p(value) -> str:
+    return "" if value is None else f"{value:.2f}"
+
+
+def describe_reference(ref: dict) -> str:
+    how = f"rumoca {ref.get('solver', 'rk-like')}, tolerance {ref['tolerance']:g}"
+    if ref.get("smoothing"):
+        how += f", observer smoothing w = {ref['smoothing']:g}"
+    return how
+
+
 def markdown(report: dict) -> str:
     ref = report["reference"]
     lines = [f"{report['loop']} loop, [0, {report['tf']:g}] s, current and noise off; monolithic Modelica loop "
-             f"(rumoca rk-like, tolerance {ref['tolerance']:g}, {ref['wall_s']:.0f} s wall): energy {ref['energy']:.6g} N2.s, "
+             f"({describe_reference(ref)}, {ref['wall_s']:.0f} s wall): energy {ref['energy']:.6g} N2.s, "
              f"worst |e|/b {ref['worst_ratio']:.4f}", "",
              "| exchange | h (ms) | max pose diff | p | max thrust diff (N) | p | energy (N2.s) | energy rel. diff | worst abs(e)/b | verdict |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for exchange, rows in report["runs"].items():
         p_pose, p_u = observed_orders(rows, "pose"), observed_orders(rows, "thrust")
         for r, pp, pu in zip(rows, p_pose, p_u):
-            lines.append(f"| {exchange} | {1e3 * r['h']:g} | {r['pose']:.3e} | {'' if pp is None else f'{pp:.2f}'} | "
-                         f"{r['thrust']:.3e} | {'' if pu is None else f'{pu:.2f}'} | {r['energy']:.6g} | "
+            lines.append(f"| {exchange} | {1e3 * r['h']:g} | {r['pose']:.3e} | {_p(pp)} | "
+                         f"{r['thrust']:.3e} | {_p(pu)} | {r['energy']:.6g} | "
                          f"{(r['energy'] - ref['energy']) / ref['energy']:+.2e} | {r['worst_ratio']:.4f} | "
                          f"{'YES' if r['reachable'] else 'NO'} |")
+    windows = next((r["windows"] for rows in report["runs"].values() for r in rows), [])
+    if len(windows) > 1:
+        head = " | ".join(f"{w['t0']:g}-{w['t1']:g} s: pos (m) | p | ang (rad) | p" for w in windows)
+        lines += ["", "By time window (largest position and angle differences, observed order p):", "",
+                  f"| exchange | h (ms) | {head} |", "|---|---|" + "---|---|---|---|" * len(windows)]
+        for exchange, rows in report["runs"].items():
+            cells = {i: {} for i in range(len(windows))}
+            for i in range(len(windows)):
+                flat = [{"h": r["h"], "position": r["windows"][i]["position"], "angle": r["windows"][i]["angle"]} for r in rows]
+                cells[i] = (observed_orders(flat, "position"), observed_orders(flat, "angle"))
+            for k, r in enumerate(rows):
+                parts = [f"{r['windows'][i]['position']:.3e} | {_p(cells[i][0][k])} | {r['windows'][i]['angle']:.3e} | {_p(cells[i][1][k])}"
+                         for i in range(len(windows))]
+                lines.append(f"| {exchange} | {1e3 * r['h']:g} | " + " | ".join(parts) + " |")
+    if report.get("reference_check"):
+        lines += ["", "The reference's own error (each variant against the reference above):", "",
+                  "| variant | window (s) | max pose diff | max thrust diff (N) | energy rel. diff | wall (s) |", "|---|---|---|---|---|---|"]
+        for c in report["reference_check"]:
+            e = "" if c["energy_rel"] is None else f"{c['energy_rel']:+.2e}"
+            lines.append(f"| {c['variant']} ({describe_reference(c)}) | 0-{c['tf']:g} | {c['pose']:.3e} | "
+                         f"{c['thrust']:.3e} | {e} | {c['wall_s']:.0f} |")
     return "\n".join(lines)
 
 
 def figure(reports: list[dict], path: Path) -> Path:
-    """Log-log plot of the largest pose and thrust differences against h, per loop and exchange."""
+    """Log-log plots of the largest pose and thrust differences against h, per loop and exchange, and the
+    largest pose difference per second over time (Gauss-Seidel) of the longest report."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.3))
     for report in reports:
         for exchange, rows in report["runs"].items():
             h = np.array([r["h"] for r in rows]) * 1e3
@@ -131,18 +267,50 @@ def figure(reports: list[dict], path: Path) -> Path:
             label = f"{report['loop']} ({report['tf']:g} s), {exchange}"
             axes[0].loglog(h, [r["pose"] for r in rows], style, label=label)
             axes[1].loglog(h, [r["thrust"] for r in rows], style, label=label)
-    for ax, what in zip(axes, ("max |eta_cosim - eta_modelica| (m, rad)", "max |u_cosim - u_modelica| (N)")):
+    for ax, what in zip(axes[:2], ("max |eta_cosim - eta_modelica| (m, rad)", "max |u_cosim - u_modelica| (N)")):
         hs = np.array([0.2, 10.0])
         ax.loglog(hs, ax.get_ylim()[0] * 2 * hs / hs[0], ":", color="gray", label="slope 1")
         ax.set_xlabel("communication step h (ms)")
         ax.set_ylabel(what)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7)
+    longest = max(reports, key=lambda r: r["tf"])
+    for exchange, rows in longest["runs"].items():
+        if exchange != "gauss-seidel":
+            continue
+        for r in rows:
+            trace = r.get("trace") or []
+            axes[2].semilogy(np.arange(len(trace)) + 0.5, trace, label=f"h = {1e3 * r['h']:g} ms")
+    for a, b in WINDOWS[1:2]:
+        axes[2].axvspan(a, b, color="orange", alpha=0.15, label="seeking phase 15-28 s")
+    axes[2].set_xlim(0, longest["tf"])
+    axes[2].set_xlabel("t (s)")
+    axes[2].set_ylabel("max pose difference in each second (m, rad)")
+    axes[2].set_title(f"{longest['loop']} loop, gauss-seidel", fontsize=9)
+    axes[2].grid(True, which="both", alpha=0.3)
+    axes[2].legend(fontsize=7)
     fig.suptitle("co-simulated loop against the monolithic Modelica loop (current and noise off)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def merge_reports(reports: list[dict]) -> dict:
+    """One report from several of the same loop, horizon and reference, with every exchange's rows."""
+    first = reports[0]
+    same = ("loop", "tf")
+    for other in reports[1:]:
+        if any(other[k] != first[k] for k in same) or other["reference"] != first["reference"]:
+            raise SystemExit(f"modelica_convergence: cannot merge reports of different loops, horizons or references "
+                             f"({first['loop']} {first['tf']:g} s and {other['loop']} {other['tf']:g} s)")
+    merged = {**first, "runs": {}}
+    for report in reports:
+        merged["runs"].update(report["runs"])
+        if report.get("reference_check"):
+            merged["reference_check"] = report["reference_check"]
+    merged["runs"] = {e: merged["runs"][e] for e in EXCHANGES if e in merged["runs"]}
+    return merged
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -150,10 +318,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--loop", choices=list(LOOPS), default="proposed")
     parser.add_argument("--stop-time", type=float, default=1.0, help="horizon tf in s (default 1)")
     parser.add_argument("--tolerance", type=float, default=1e-8, help="the Modelica run's rtol = atol (default 1e-8)")
+    parser.add_argument("--solver", choices=SOLVERS, default="bdf", help="rumoca's solver for the reference (default bdf)")
+    parser.add_argument("--smoothing", type=float, default=DEFAULT_SMOOTHING,
+                        help=f"the Nussbaum observer's smoothing width w in the reference (default {DEFAULT_SMOOTHING:g}; "
+                             "0: the exact law; ignored for the conventional loop)")
+    parser.add_argument("--check-reference", action="store_true",
+                        help="also run the reference at smoothing / 10 and tolerance / 100 and report the differences")
+    parser.add_argument("--exact-window", type=float, metavar="T",
+                        help="with --check-reference: also the exact law (w = 0) by rk-like over [0, T] (slow: minutes per 0.1 s)")
     parser.add_argument("--steps", type=float, nargs="+", default=list(STEPS), help="communication steps h in s")
     parser.add_argument("--exchange", nargs="+", choices=EXCHANGES, default=list(EXCHANGES))
     parser.add_argument("--output", type=Path, default=Path("results/modelica_convergence"))
     parser.add_argument("--package", type=Path, default=DEFAULT_PACKAGE, help="the Modelica package directory UVCosim")
+    parser.add_argument("--fresh-reference", action="store_true", help="simulate the reference even if a kept one matches")
+    parser.add_argument("--keep-runs", action="store_true", help="keep the co-simulated runs' records")
+    parser.add_argument("--merge", type=Path, nargs="+", metavar="REPORT.json",
+                        help="only join reports of one loop, horizon and reference run by exchange (e.g. one process per "
+                             "exchange) into <output>/<loop>.json and print its tables")
     parser.add_argument("--figure", type=Path, nargs="+", metavar="REPORT.json",
                         help="only draw the figure of earlier reports (written to <output>/modelica_convergence.png)")
     args = parser.parse_args(argv)
@@ -161,27 +342,48 @@ def main(argv: list[str] | None = None) -> int:
         args.output.mkdir(parents=True, exist_ok=True)
         print(figure([json.loads(Path(p).read_text()) for p in args.figure], args.output / "modelica_convergence.png"))
         return 0
+    if args.merge:
+        args.output.mkdir(parents=True, exist_ok=True)
+        merged = merge_reports([json.loads(Path(p).read_text()) for p in args.merge])
+        (args.output / f"{merged['loop']}.json").write_text(json.dumps(merged, indent=1))
+        print(markdown(merged))
+        return 0
     if not (args.stop_time > 0 and math.isfinite(args.stop_time)):
         parser.error(f"--stop-time {args.stop_time}: must be a positive number")
+    if not (args.tolerance > 0 and math.isfinite(args.tolerance)):
+        parser.error(f"--tolerance {args.tolerance}: must be a positive number")
+    if not (args.smoothing >= 0 and math.isfinite(args.smoothing)):
+        parser.error(f"--smoothing {args.smoothing}: must be a number >= 0")
     for h in args.steps:
         ratio = GRID / h
         if not (h > 0 and abs(ratio - round(ratio)) < 1e-9):
             parser.error(f"--steps {h}: must divide the comparison grid of {GRID} s")
     args.output.mkdir(parents=True, exist_ok=True)
-    ref = modelica_reference(args.loop, args.stop_time, args.tolerance, args.package)
+    ref = modelica_reference(args.loop, args.stop_time, args.tolerance, args.package, args.solver, args.smoothing,
+                             args.output, reuse=not args.fresh_reference)
+    print(f"reference: {describe_reference(ref)}, {ref['wall_s']:.0f} s wall", file=sys.stderr, flush=True)
     check = region_check(ref["t"], ref["eta"] - ref["x_d"])
     report = {"loop": args.loop, "tf": args.stop_time,
               "reference": {"energy": ref["energy"], "wall_s": ref["wall_s"], "tolerance": ref["tolerance"],
+                            "solver": ref["solver"], "smoothing": ref["smoothing"],
                             "worst_ratio": check["worst_ratio"], "reachable": check["reachable"]},
               "runs": {}}
+    if args.check_reference:
+        report["reference_check"] = reference_check(args.loop, args.stop_time, args.tolerance, args.package, args.solver,
+                                                    ref["smoothing"], ref, args.output, args.exact_window)
     for exchange in args.exchange:
         rows = []
         for h in sorted(args.steps, reverse=True):
-            run = cosim_run(args.loop, args.stop_time, h, exchange, args.output / f"{args.loop}_{exchange}_{h:g}")
+            out = args.output / f"{args.loop}_{exchange}_{h:g}"
+            run = cosim_run(args.loop, args.stop_time, h, exchange, out)
             rows.append({"h": h, **compare(ref, run)})
-            print(f"{exchange} h = {h:g}: {rows[-1]}", file=sys.stderr, flush=True)
+            if not args.keep_runs:
+                shutil.rmtree(out, ignore_errors=True)
+            print(f"{exchange} h = {h:g}: " + json.dumps({k: v for k, v in rows[-1].items() if k != "trace"}),
+                  file=sys.stderr, flush=True)
         report["runs"][exchange] = rows
-    (args.output / f"{args.loop}.json").write_text(json.dumps(report, indent=1))
+    name = args.loop if len(args.exchange) == len(EXCHANGES) else f"{args.loop}_{'_'.join(args.exchange)}"
+    (args.output / f"{name}.json").write_text(json.dumps(report, indent=1))
     print(markdown(report))
     return 0
 

@@ -338,3 +338,104 @@ def test_lmi_designed_gains_as_a_modifier():
     assert np.asarray(result["observer.x1_hat[1]"])[-1] == pytest.approx(1.0, abs=1e-3)
     with pytest.raises(ValueError, match="infeasible"):
         modelica_records.lmi_modifier(0.1, 2.0)  # delta above T1 / sqrt(2)
+
+
+# ----------------------------------------------------------------------------------------------
+# issue 24's start parameters: the blocks start from them, as the FMUs and the slaves do
+# ----------------------------------------------------------------------------------------------
+ETA0 = np.array([1.0, 1.0, -1.0, 0.698132, 0.698132, 0.698132])  # the plant's default eta0
+X_D0, X_D_DOT0 = np.array([0.0, 0.0, -2.0, 0.0, 0.0, 0.0]), np.array([0.8, 0.0, 0.0, 0.0, 0.0, 0.0])
+SHIFT = np.array([0.08, -0.05, 0.04, 0.03, -0.02, 0.05])
+# block -> (start parameters unlike the inputs, the held inputs, the state compared at t0 (Modelica names))
+STARTS = {
+    "NussbaumObserver": ({"x1_hat0": ETA0 + SHIFT},
+                         {"eta_meas": ETA0, "u": np.linspace(-300.0, 400.0, 8), "F_hat": 0.01 * SHIFT}, ("x1_hat", "x2_hat")),
+    "HighGainObserver": ({"x1_hat0": ETA0 + SHIFT},
+                         {"eta_meas": ETA0, "u": np.linspace(-300.0, 400.0, 8), "F_hat": 0.01 * SHIFT}, ("x1_hat", "x2_hat")),
+    "RegionTrackingController": ({"eta0": ETA0 + SHIFT, "x_d0": X_D0 - 0.5 * SHIFT, "x_d_dot0": X_D_DOT0 + SHIFT},
+                                 {"eta_meas": ETA0, "x1_hat": ETA0, "x2_hat": -2.5 * ETA0, "x_d": X_D0, "x_d_dot": X_D_DOT0}, ("x2c",)),
+    "BacksteppingController": ({"eta0": ETA0 + SHIFT, "x_d0": X_D0 - 0.5 * SHIFT, "x_d_dot0": X_D_DOT0 + SHIFT},
+                               {"eta_meas": ETA0, "x1_hat": ETA0, "x2_hat": -2.5 * ETA0, "x_d": X_D0, "x_d_dot": X_D_DOT0}, ("x2c",)),
+    "ConventionalRegionController": ({"eta0": ETA0 + 3 * SHIFT, "x_d0": X_D0 - 0.5 * SHIFT, "x_d_dot0": X_D_DOT0 + SHIFT},
+                                     {"eta_meas": ETA0, "nu_hat": 0.1 * SHIFT, "x_d": X_D0, "x_d_dot": X_D_DOT0}, ("v_sf",)),
+}
+
+
+def _slave_state(slave, name):
+    if name in ("x1_hat", "x2_hat"):
+        column = {"x1_hat": 0, "x2_hat": 1}[name]
+        return np.array([row[column] for row in np.asarray(slave.state, dtype=float)])
+    return np.array(getattr(slave, name), dtype=float)
+
+
+@pytest.mark.parametrize("block", list(STARTS))
+def test_block_starts_from_the_start_parameters_as_the_slave(block):
+    """Issue 24: a block with start parameters (x1_hat0; eta0, x_d0, x_d_dot0) unlike its inputs at t0
+    starts with the state the slave starts with under the same parameters and inputs (to 1e-12), not
+    the one its inputs would give. Over the run, the slave holds its operating point over the first
+    step (as the FMU does) and the inputs after it; the block fed the same held inputs gives the
+    slave's outputs at the grid over 0.1 s (the slave's RK4 at 1 ms; the Nussbaum observer's less
+    than first-order RK4, as above)."""
+    import warnings
+    starts, inputs, state_names = STARTS[block]
+    cls = ctl_build.slave_class(ctl_build.model_of(block))
+    slave = cls("b", backend="python", **{k: v.tolist() for k, v in starts.items()})
+    slave.setup(0.0)
+    h, n = 0.01, 10
+    held = {name: [] for name in inputs}
+    outputs = {p.name: [] for p in cls.OUTPUTS}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for k in range(n + 1):
+            for name, value in inputs.items():
+                slave.set_input(name, value)
+            slave.update_outputs(k * h)
+            if k == 0:
+                start_state = {name: _slave_state(slave, name) for name in state_names}
+            for name in inputs:
+                held[name].append(np.array(slave.inp[name], dtype=float))  # over [t_k, t_k + h): the operating point at k = 0
+            for p in cls.OUTPUTS:
+                outputs[p.name].append(np.atleast_1d(np.array(slave.get_output(p.name), dtype=float)))
+            if k < n:
+                slave.do_step(k * h, h)
+    assert any("initial operating point" in str(w.message) for w in caught), "the slave must warn that it starts from its parameters"
+    modifiers = ", ".join(f"{k} = {_literal(v)}" for k, v in starts.items())
+    # the state at t0, the inputs bound to their own values from t0 on
+    source = (f"model Start\n  UVCosim.Controllers.{block} b({modifiers});\nequation\n"
+              + "".join(f"  b.{name} = {_literal(value)};\n" for name, value in inputs.items()) + "end Start;\n")
+    result = _simulate("Start", h, source=source)
+    differs = 0.0
+    for name in state_names:
+        got = np.array([np.asarray(result[f"b.{name}[{i + 1}]"])[0] for i in range(6)])
+        np.testing.assert_allclose(got, start_state[name], rtol=0, atol=1e-12, err_msg=f"{block}.{name} at t0")
+        differs = max(differs, float(np.max(np.abs(got - _slave_state_from_inputs(block, name, inputs)))))
+    assert differs > 1e-3, "the parameters' start must differ from the inputs' one"
+    # the run: the block fed the slave's held inputs
+    replay = replay_model(block, {k: np.array(v) for k, v in held.items()}, h, modifiers)
+    result = _simulate("Replay", n * h, source=replay)
+    times = np.arange(n + 1) * h
+    err = {}
+    for name, values in outputs.items():
+        values = np.array(values)
+        names = [f"b.{name}[{i + 1}]" for i in range(values.shape[1])] if values.shape[1] > 1 else [f"b.{name}"]
+        err[name] = float(np.max(np.abs(after_events(result, names, times) - values)) / max(np.max(np.abs(values)), 1e-3))
+    print(block, {k: f"{v:.1e}" for k, v in err.items()})
+    assert max(err.values()) < (5e-3 if block == "NussbaumObserver" else 1e-6), err
+
+
+def _literal(a):
+    a = np.asarray(a, dtype=float)
+    return "{" + ", ".join(repr(float(x)) for x in a.ravel()) + "}"
+
+
+def _slave_state_from_inputs(block, name, inputs):
+    """The state a start from the inputs at t0 would give (the pre-issue-24 start), to show the parameters matter."""
+    cls = ctl_build.slave_class(ctl_build.model_of(block))
+    slave = cls("b", backend="python")
+    slave.setup(0.0)
+    point = {k: np.asarray(v, dtype=float) for k, v in inputs.items()}
+    slave.operating_point = lambda: point  # start from the inputs themselves
+    for k, v in inputs.items():
+        slave.set_input(k, v)
+    slave.update_outputs(0.0)
+    return _slave_state(slave, name)

@@ -35,7 +35,9 @@ protected
   discrete Real count(start = 0, fixed = true);
 
 initial equation
-  x2c = alpha_c "D5";
+  // D5 at the initial operating point of the start parameters (issue 24), as the FMU and the slave:
+  // x2c(t0) = alpha_c(eta0, x_d0, x_d_dot0) of (54) (= alpha_c(t0) when the plant and the path start there)
+  x2c = -T1 .* eta0 + x_d_dot0 - b1 * (eta0 - x_d0) - b2 * sig(eta0 - x_d0, bs_gamma1) "D5";
   W_hat = zeros(6, 54) "D6";
   Xi_hat = 0.0;
 

@@ -29,7 +29,9 @@ protected
   parameter Real K_p[6] = {kp_over_m * M[i, i] for i in 1:6} "D13: K_p = kp_over_m diag(M)";
 
 initial equation
-  v_sf = v_s "D12: no derivative kick";
+  // D12 at the initial operating point of the start parameters (issue 24), as the FMU and the slave:
+  // v_sf(t0) = v_s(eta0, x_d0, x_d_dot0) (= v_s(t0) when the plant and the path start there), no derivative kick
+  v_sf = UVCosim.Functions.bodyVelocity(eta0, x_d_dot0 - alpha_v * {kappa[i] * max(0.0, 0.5 * ((eta0[i] - x_d0[i]) ^ 2 - r[i] ^ 2)) * (eta0[i] - x_d0[i]) for i in 1:6}) "D12";
   W_c = zeros(6, 54);
 
 equation

@@ -16,9 +16,10 @@ protected
   Real delta_1[6] "eta_meas - x1_hat";
 
 initial equation
-  // as D2: x1_hat = eta_meas(t0), x2_hat = -T1 eta_meas(t0) (= 0 for T1 = 0)
-  x1_hat = eta_meas;
-  x2_hat = -T1 .* eta_meas;
+  // as D2, from the start parameter (issue 24): x1_hat = x1_hat0 (= eta_meas(t0) when the plant starts
+  // there), x2_hat = -T1 x1_hat0 (= 0 for T1 = 0); no input is read at t0
+  x1_hat = x1_hat0;
+  x2_hat = -T1 .* x1_hat0;
 
 equation
   assert(min(T1) >= 0 and min(L1) > 0 and min(T1 .* L1 + L2) > 0,

@@ -2,6 +2,7 @@ within UVCosim.Controllers;
 block NussbaumObserver "Nussbaum-type state observer of the proposed scheme, eq. (7), (9), (10) (FMU NussbaumObserver)"
   extends UVCosim.Data.NussbaumObserverData;
   parameter UVCosim.Data.ControllerVehicleData vehicle "vehicle matrices (D1), those the FMU carries";
+  parameter Real smoothing(min = 0) = 0 "not an FMU parameter: width w (m, rad) of a smoothed sign(Delta1) in f2, Delta1 / sqrt(Delta1^2 + w^2) (0: the law exactly, as the FMU); > 0 only for a stiff solver's reference (docs/modelica.md)";
 
   UVCosim.Interfaces.RealInput eta_meas[6](unit = {"m", "m", "m", "rad", "rad", "rad"}) "measured pose [x, y, z, phi, theta, psi]";
   UVCosim.Interfaces.RealInput u[8](each unit = "N") "applied thruster forces (the same u the plant receives)";
@@ -28,9 +29,10 @@ protected
   Real sig_alpha[6] "sig(Delta1, alpha)";
 
 initial equation
-  // D2: x1_hat = eta_meas(t0) (Delta1(0) = 0, xi2(0) = 0 as Lemma 1 needs), x2_hat = -T1 eta_meas(t0), q = 0
-  x1_hat = eta_meas;
-  x2_hat = -T1 .* eta_meas;
+  // D2 from the start parameter (issue 24): x1_hat = x1_hat0 (= eta_meas(t0) when the plant starts there:
+  // Delta1(0) = 0, xi2(0) = 0 as Lemma 1 needs), x2_hat = -T1 x1_hat0, q = 0; no input is read at t0
+  x1_hat = x1_hat0;
+  x2_hat = -T1 .* x1_hat0;
   q1 = zeros(6);
   q2 = zeros(6);
 
@@ -46,7 +48,7 @@ equation
   // (9): f1 = k0 q1 + k1 sig(D1, gamma1) + k2 D1 + k3 sig(D1, gamma2) - p(t) (a1 N(xi1) - 1), N(xi) = xi^2 cos(xi)
   f1 = k0 * q1 + k1 * sig(delta_1, obs_gamma1) + k2 * delta_1 + k3 * sig(delta_1, obs_gamma2) - p_t * {a1 * xi_1[i] ^ 2 * cos(xi_1[i]) - 1.0 for i in 1:6};
   //      f2 = (T1^2 + 1) P1/P2 sig(D1, alpha) + k5 sign(D1) - p(t) (a2 N(xi2) - 1)
-  f2 = f2_gain .* sig_alpha + k5 * signs(delta_1) - p_t * {a2 * xi_2[i] ^ 2 * cos(xi_2[i]) - 1.0 for i in 1:6};
+  f2 = f2_gain .* sig_alpha + k5 * sigSmooth(delta_1, 0.0, smoothing) - p_t * {a2 * xi_2[i] ^ 2 * cos(xi_2[i]) - 1.0 for i in 1:6};
   // D1, D3: E(eta_meas) u = J(eta_meas) M^-1 B u, plus the controller's network output (0 with share_W = false)
   drive = (if share_W then F_hat else zeros(6)) + UVCosim.Functions.kinematics(eta_meas, MinvB * u);
   // (7) and (10)
@@ -61,11 +63,16 @@ equation
 scalar gains: Delta1 = eta_meas - x1_hat, xi1 = k4 q1, xi2 = k6 (Delta1 + q2), N(xi) = xi^2 cos(xi),
 p(t) = p0 + tanh(t / p_tau); dx1_hat/dt = T1 x1_hat + x2_hat + L1 Delta1 + f1,
 dx2_hat/dt = -T1^2 x1_hat - T1 x2_hat + F_hat + E(eta_meas) u + L2 Delta1 + f2,
-dq1/dt = sig(Delta1, alpha), dq2/dt = (L1 - T1) Delta1 + f1. Initial state D2: x1_hat = eta_meas(t0),
-x2_hat = -T1 eta_meas(t0), q1 = q2 = 0. The gains T1, L1, L2, P1, P2 are the LMI (24)'s
+dq1/dt = sig(Delta1, alpha), dq2/dt = (L1 - T1) Delta1 + f1. Initial state D2 from the start parameter of
+issue 24, as the FMU and the slave: x1_hat = x1_hat0 (default the plant's eta0, so eta_meas(t0) when the plant
+starts there), x2_hat = -T1 x1_hat0, q1 = q2 = 0. The gains T1, L1, L2, P1, P2 are the LMI (24)'s
 (see UVCosim.Data.NussbaumObserverData).</p>
 <p>The sign and fractional-power terms are written without events (inside functions): the observer
-is a sliding-mode system, and an event per sign change of Delta1 would stall any integrator.
+is a sliding-mode system, and an event per sign change of Delta1 would stall any integrator. The
+Modelica-only parameter smoothing = w &gt; 0 replaces sign(Delta1) in f2 by Delta1 / sqrt(Delta1^2 + w^2),
+which a stiff solver integrates quickly; the default w = 0 is the law (and the FMU's). The smoothed
+loop approaches the exact one only as w^(1/3) (Delta1 settles where k1 |Delta1|^(1/3) balances the
+residual), see docs/modelica.md.
 Python slave: uvcosim.controllers.nussbaum_observer.NussbaumObserver.</p>
 </html>"));
 end NussbaumObserver;

@@ -39,7 +39,9 @@ protected
   discrete Real count(start = 0, fixed = true);
 
 initial equation
-  x2c = alpha_c "D5";
+  // D5 at the initial operating point of the start parameters (issue 24), as the FMU and the slave:
+  // x2c(t0) = alpha_c(eta0, x_d0, x_d_dot0, t0) (= alpha_c(t0) when the plant and the path start there)
+  x2c = regionVirtualControl(eta0, x_d0, x_d_dot0, time, T1, eps1, rho_0, rho_inf, mu_rho, b1, b2, l1, guard) "D5";
   W_hat = zeros(6, 54) "D6";
   Xi_hat = 0.0;
 
@@ -61,7 +63,7 @@ equation
   g = {noEvent(max(rho_minus_z[i], guard * rho[i])) for i in 1:6};
   C = H2s ./ g;
   // (29), typos 18, 19: alpha_c = -(1/3)(b1 - rho_dot/rho) H1 sign(e1) + x_d_dot - T1 eta_meas - (1/3) b2 H1 sign(e1) (z/g)^l1 - C
-  alpha_c = {x_d_dot[i] - T1[i] * eta_meas[i] - (b1 - rho_dot[i] / rho[i]) * H1s[i] / 3.0 - b2 * H1s[i] * (z[i] / g[i]) ^ l1 / 3.0 - C[i] for i in 1:6};
+  alpha_c = regionVirtualControl(eta_meas, x_d, x_d_dot, time, T1, eps1, rho_0, rho_inf, mu_rho, b1, b2, l1, guard);
   // command filter (27): theta dx2c/dt = alpha_c - x2c
   der(x2c) = (alpha_c - x2c) / theta;
   e2 = x2_hat - x2c;

@@ -11,12 +11,53 @@ package Controllers "The controller side of the kit: reference path, state obser
     y := {(if x[i] > 0 then 1.0 else if x[i] < 0 then -1.0 else 0.0) * abs(x[i]) ^ p for i in 1:size(x, 1)};
   end sig;
 
+  function sigSmooth "sig(x, p) = sign(x) |x|^p, or with w > 0 its smoothed form x (x^2 + w^2)^((p - 1)/2) (p = 0: sign(x) ~ x / sqrt(x^2 + w^2))"
+    input Real x[:];
+    input Real p "exponent (0: the sign function)";
+    input Real w "smoothing width (0: exactly sig(x, p), signs(x) for p = 0)";
+    output Real y[size(x, 1)];
+  algorithm
+    // w = 0 is the law itself (and the FMU's); w > 0 replaces the switch (and the infinite slope of
+    // |x|^p, p < 1) at x = 0 by a smooth ramp of width w, for a stiff solver's reference run
+    y := if w > 0 then {x[i] * (x[i] ^ 2 + w ^ 2) ^ ((p - 1.0) / 2.0) for i in 1:size(x, 1)} else
+         {(if x[i] > 0 then 1.0 else if x[i] < 0 then -1.0 else 0.0) * (if p == 0 then 1.0 else abs(x[i]) ^ p) for i in 1:size(x, 1)};
+  end sigSmooth;
+
   function signs "sign(x), element-wise (0 at 0)"
     input Real x[:];
     output Real y[size(x, 1)];
   algorithm
     y := {if x[i] > 0 then 1.0 else if x[i] < 0 then -1.0 else 0.0 for i in 1:size(x, 1)};
   end signs;
+
+  function regionVirtualControl "alpha_c of the proposed controller, eq. (29) with typos 18, 19, the barrier term C of (37) and the guard of spec 6.4"
+    input Real eta_meas[6] "measured pose (m, rad)";
+    input Real x_d[6] "desired pose";
+    input Real x_d_dot[6] "desired pose rate";
+    input Real t "time (s): the performance function (51) runs on absolute time";
+    input Real T1[6];
+    input Real eps1[6];
+    input Real rho_0[6];
+    input Real rho_inf[6];
+    input Real mu_rho[6];
+    input Real b1;
+    input Real b2;
+    input Real l1;
+    input Real guard "relative floor of rho - z";
+    output Real alpha_c[6];
+  protected
+    Real e1[6] = eta_meas - x_d;
+    Real h[6] = {max(abs(e1[i]) - eps1[i], 0.0) for i in 1:6} "H1 = max(|e1| - eps1, 0) (25)";
+    Real s[6] = signs(e1);
+    Real decay[6] = (rho_0 - rho_inf) .* exp(-mu_rho * t);
+    Real rho[6] = {(decay[i] + rho_inf[i] - eps1[i]) ^ 3 / 6.0 for i in 1:6} "(51) in the z-domain, D7";
+    Real rho_dot[6] = {-0.5 * mu_rho[i] * decay[i] * (decay[i] + rho_inf[i] - eps1[i]) ^ 2 for i in 1:6};
+    Real z[6] = {h[i] ^ 3 / 6.0 for i in 1:6};
+    Real g[6] = {max(rho[i] - z[i], guard * rho[i]) for i in 1:6} "guarded barrier margin";
+  algorithm
+    // alpha_c = -(1/3)(b1 - rho_dot/rho) H1 sign(e1) + x_d_dot - T1 eta_meas - (1/3) b2 H1 sign(e1) (z/g)^l1 - H2 sign(e1)/g
+    alpha_c := {x_d_dot[i] - T1[i] * eta_meas[i] - (b1 - rho_dot[i] / rho[i]) * h[i] * s[i] / 3.0 - b2 * h[i] * s[i] * (z[i] / g[i]) ^ l1 / 3.0 - 0.5 * h[i] ^ 2 * s[i] / g[i] for i in 1:6};
+  end regionVirtualControl;
 
   function rbfCentres "The 54 centres of D4: {-0.5, 0, 0.5}^3 x {0} x {0} x {-0.2, 0.2}, last component fastest"
     output Real mu[54, 6] "centre j in row j (m/s, rad/s)";
