@@ -10,10 +10,9 @@ The reference's solver: rumoca's implicit ``bdf`` (default) or its explicit ``rk
 observer's sign(Delta1) and |Delta1|^p (p < 1) terms make both crawl once Delta1 reaches 0 (the
 explicit solver: 2,324 s of wall time for 0.5 s of the proposed loop), so for the proposed and the
 backstepping loop the reference runs the observer with its Modelica-only parameter ``smoothing`` = w
-(default 1e-6): sig(x, p) -> x (x^2 + w^2)^((p - 1)/2), sign(x) -> x / sqrt(x^2 + w^2), which a stiff
-solver integrates in seconds. ``--check-reference`` measures what that and the tolerance cost: the
-same reference at w / 10 and at tolerance / 100, and (``--exact-window T``) the exact law (w = 0,
-``rk-like``) over [0, T].
+(default 1e-10): sign(Delta1) -> Delta1 / sqrt(Delta1^2 + w^2) in f2, which a stiff solver integrates
+in minutes. ``--check-reference`` measures what that and the tolerance cost: the same reference at
+w / 100 and at tolerance / 100, and (``--exact-window T``) the exact law (w = 0, ``rk-like``) over [0, T].
 
 Per run, on the 10 ms grid of the reference: the largest pose difference max |eta_cosim - eta_mo| (m or
 rad, over the six components), the largest thrust difference max |u_cosim - u_mo| (N), the energy
@@ -33,8 +32,8 @@ Command line (CPU-heavy: run under nice)::
 It writes ``<output>/<loop>.json`` and prints Markdown tables; ``--figure A.json B.json`` draws
 ``<output>/modelica_convergence.png`` from such reports. The reference is kept in
 ``<output>/<loop>_reference_<key>.npz`` and reused by a later run with the same settings and package
-(``--fresh-reference`` recomputes it); the co-simulated runs (NPY records) are deleted once compared
-(``--keep-runs`` keeps them). The package ``modelica/UVCosim`` is read from the source checkout
+(``--fresh-reference`` recomputes it); the co-simulated runs (NPY records, run first) are deleted once
+compared (``--keep-runs`` keeps them, and a later call reuses a kept run). The package ``modelica/UVCosim`` is read from the source checkout
 (``--package`` to point elsewhere).
 """
 from __future__ import annotations
@@ -63,7 +62,7 @@ SYSTEMS = Path(__file__).resolve().parent / "systems"
 
 NUSSBAUM_LOOPS = ("proposed", "backstepping")  # the loops whose observer takes ``smoothing``
 SOLVERS = ("bdf", "rk-like")
-DEFAULT_SMOOTHING = 1e-6  # m, rad: the observer's smoothing width w in the reference (Nussbaum loops)
+DEFAULT_SMOOTHING = 1e-10  # m, rad: the observer's smoothing width w of sign(Delta1) in the reference (Nussbaum loops)
 # (start, end) s: the start, the Nussbaum seeking phase where an earlier comparison found 0.12 m / 0.16 rad
 # (issue 28), the rest of the paper's 200 s
 WINDOWS = ((0.0, 15.0), (15.0, 28.0), (28.0, 200.0))
@@ -125,20 +124,24 @@ def modelica_reference(loop: str, tf: float, tol: float, package: Path = DEFAULT
 
 
 def cosim_run(loop: str, tf: float, h: float, exchange: str, out: Path) -> dict:
-    """``uvcosim run`` of the loop's system file without current and noise; its fast record on its own grid."""
-    cmd = [sys.executable, "-m", "uvcosim.cosim.cli.main", "run", str(SYSTEMS / f"{loop}.toml"), "--stop-time", repr(tf),
-           "--step", repr(h), "--exchange", exchange, "--set", "plant.current_enabled=false",
-           "--set", "plant.noise_enabled=false", "--no-progress", "--no-warnings", "--record-format", "npy", "-o", str(out)]
-    start = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
+    """``uvcosim run`` of the loop's system file without current and noise, into ``out`` (NPY records);
+    a finished run found there (its ``done.json``) is not run again. Its fast record on its own grid."""
+    done = out / "done.json"
+    if not done.is_file():
+        cmd = [sys.executable, "-m", "uvcosim.cosim.cli.main", "run", str(SYSTEMS / f"{loop}.toml"), "--stop-time", repr(tf),
+               "--step", repr(h), "--exchange", exchange, "--set", "plant.current_enabled=false",
+               "--set", "plant.noise_enabled=false", "--no-progress", "--no-warnings", "--record-format", "npy", "-o", str(out)]
+        start = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
+        done.write_text(json.dumps({"tf": tf, "h": h, "exchange": exchange, "wall_s": time.perf_counter() - start}))
     table = read_record(out / "fast.npy")
 
     def group(name, n):
         return np.column_stack([table.columns[f"{name}[{i + 1}]"] for i in range(n)])
     return {"t": table.time, "eta": group("plant.eta", 6), "u": group("controller.u", 8), "x_d": group("trajectory.x_d", 6),
-            "wall_s": time.perf_counter() - start}
+            "wall_s": json.loads(done.read_text())["wall_s"]}
 
 
 def _windows(tf: float) -> list[tuple[float, float]]:
@@ -174,11 +177,13 @@ def compare(ref: dict, run: dict) -> dict:
 
 def reference_check(loop: str, tf: float, tol: float, package: Path, solver: str, smoothing: float, ref: dict,
                     cache_dir: Path | None, exact_window: float | None) -> list[dict]:
-    """The reference's own error: the same reference with w / 10, with tolerance / 100 and (over
-    [0, exact_window]) the exact law by the explicit solver, each against ``ref``."""
+    """The reference's own error: the same reference with w / 100, with tolerance / 100 and (over
+    [0, exact_window]) the exact law by the explicit solver, each against ``ref``. The smoothed loop
+    approaches the exact one as w^(1/3) (docs/modelica.md), so the w-reference is off the exact law by
+    about the w / 100 difference / (100^(1/3) - 1) = / 3.64."""
     variants = []
     if loop in NUSSBAUM_LOOPS and smoothing > 0:
-        variants.append(("smoothing / 10", tf, solver, tol, smoothing / 10))
+        variants.append(("smoothing / 100", tf, solver, tol, smoothing / 100))
     variants.append(("tolerance / 100", tf, solver, tol / 100, smoothing))
     if exact_window:
         variants.append(("exact law, rk-like", min(exact_window, tf), "rk-like", tol, 0.0))
@@ -323,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"the Nussbaum observer's smoothing width w in the reference (default {DEFAULT_SMOOTHING:g}; "
                              "0: the exact law; ignored for the conventional loop)")
     parser.add_argument("--check-reference", action="store_true",
-                        help="also run the reference at smoothing / 10 and tolerance / 100 and report the differences")
+                        help="also run the reference at smoothing / 100 and tolerance / 100 and report the differences")
     parser.add_argument("--exact-window", type=float, metavar="T",
                         help="with --check-reference: also the exact law (w = 0) by rk-like over [0, T] (slow: minutes per 0.1 s)")
     parser.add_argument("--steps", type=float, nargs="+", default=list(STEPS), help="communication steps h in s")
@@ -331,7 +336,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--output", type=Path, default=Path("results/modelica_convergence"))
     parser.add_argument("--package", type=Path, default=DEFAULT_PACKAGE, help="the Modelica package directory UVCosim")
     parser.add_argument("--fresh-reference", action="store_true", help="simulate the reference even if a kept one matches")
-    parser.add_argument("--keep-runs", action="store_true", help="keep the co-simulated runs' records")
+    parser.add_argument("--keep-runs", action="store_true", help="keep the co-simulated runs' records (a later call reuses them)")
     parser.add_argument("--merge", type=Path, nargs="+", metavar="REPORT.json",
                         help="only join reports of one loop, horizon and reference run by exchange (e.g. one process per "
                              "exchange) into <output>/<loop>.json and print its tables")
@@ -359,6 +364,10 @@ def main(argv: list[str] | None = None) -> int:
         if not (h > 0 and abs(ratio - round(ratio)) < 1e-9):
             parser.error(f"--steps {h}: must divide the comparison grid of {GRID} s")
     args.output.mkdir(parents=True, exist_ok=True)
+    run_dirs = {(e, h): args.output / f"{args.loop}_{e}_{h:g}_{args.stop_time:g}" for e in args.exchange for h in args.steps}
+    for (exchange, h), out in run_dirs.items():  # the co-simulated runs first: a kept reference may appear meanwhile
+        cosim_run(args.loop, args.stop_time, h, exchange, out)
+        print(f"ran {exchange} h = {h:g}", file=sys.stderr, flush=True)
     ref = modelica_reference(args.loop, args.stop_time, args.tolerance, args.package, args.solver, args.smoothing,
                              args.output, reuse=not args.fresh_reference)
     print(f"reference: {describe_reference(ref)}, {ref['wall_s']:.0f} s wall", file=sys.stderr, flush=True)
@@ -374,7 +383,7 @@ def main(argv: list[str] | None = None) -> int:
     for exchange in args.exchange:
         rows = []
         for h in sorted(args.steps, reverse=True):
-            out = args.output / f"{args.loop}_{exchange}_{h:g}"
+            out = run_dirs[(exchange, h)]
             run = cosim_run(args.loop, args.stop_time, h, exchange, out)
             rows.append({"h": h, **compare(ref, run)})
             if not args.keep_runs:

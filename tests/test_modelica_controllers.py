@@ -285,6 +285,29 @@ def test_examples_follow_the_python_loop(kind, tf, tol):
     assert d_u < 0.05, d_u
 
 
+@pytest.mark.parametrize("kind", list(EXAMPLES))
+def test_examples_run_with_the_noise_on(kind):
+    """Current and sensor noise on (the loops' noise_enabled switch): with the blocks started from their
+    start parameters (issue 24) rather than from eta_meas(t0), which holds a discrete noise state,
+    rumoca initialises and runs each loop; the observer starts at x1_hat0 although eta_meas(t0) is
+    not the pose, and the noise reaches the controller through eta_meas = eta + noise."""
+    source = (f"model Noisy\n  extends UVCosim.Examples.{EXAMPLES[kind]}(current_enabled = true, noise_enabled = true);\n"
+              "end Noisy;\n")
+    result = _simulate("Noisy", 0.05, tol=1e-6, source=source)
+    noise = np.column_stack([np.asarray(result[f"plant.noise[{i + 1}]"]) for i in range(6)])
+    eta = np.column_stack([np.asarray(result[f"plant.eta[{i + 1}]"]) for i in range(6)])
+    meas = np.column_stack([np.asarray(result[f"plant.eta_meas[{i + 1}]"]) for i in range(6)])
+    x1 = np.column_stack([np.asarray(result[f"observer.x1_hat[{i + 1}]"]) for i in range(6)])
+    assert np.all(np.isfinite(eta)) and np.all(np.isfinite(np.asarray(result["energy"])))
+    assert np.max(np.abs(noise[-1])) > 1e-6, "the sensor noise must be on"
+    np.testing.assert_allclose(meas, eta + noise, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(x1[0], ETA0, rtol=0, atol=1e-12)  # x1_hat0, the plant's default eta0
+    quiet = _simulate("Loop", 0.05, tol=1e-6, source=_loop_source(kind))
+    d_u = max(np.max(np.abs(np.asarray(result[f"controller.u[{j + 1}]"])[-1] - np.asarray(quiet[f"controller.u[{j + 1}]"])[-1]))
+              for j in range(8))
+    assert d_u > 1e-6, "the noise (and the current) must reach the thrust"
+
+
 @pytest.mark.modelica_long
 @pytest.mark.parametrize("kind", list(EXAMPLES))
 def test_examples_over_the_papers_200s(kind):
@@ -304,6 +327,33 @@ def test_observed_order_and_arguments():
     assert p[0] is None and abs(p[1] - 1.0) < 1e-12 and abs(p[2] - 3.0) < 1e-12
     with pytest.raises(SystemExit):
         mc.main(["--steps", "0.003"])  # does not divide the 10 ms comparison grid
+
+
+def test_convergence_study_command_brief(tmp_path, capsys):
+    """The documented command, brief: 0.1 s of the proposed loop, the bdf reference with the observer's
+    smoothing, two steps of the Gauss-Seidel exchange and the reference check (tolerance / 100 must
+    change the reference by far less than the co-simulation differs from it); the report, its tables
+    and the kept reference (read back on a second call)."""
+    _rumoca()
+    from uvcosim.study import modelica_convergence as mc
+    args = ["--loop", "proposed", "--stop-time", "0.1", "--steps", "0.01", "0.005", "--exchange", "gauss-seidel",
+            "--output", str(tmp_path), "--package", str(PACKAGE_DIR)]
+    assert mc.main(args + ["--check-reference"]) == 0
+    text = capsys.readouterr().out
+    assert "rumoca bdf, tolerance 1e-08, observer smoothing w = 1e-10" in text and "tolerance / 100" in text
+    report = json.loads((tmp_path / "proposed_gauss-seidel.json").read_text())
+    rows = report["runs"]["gauss-seidel"]
+    assert rows[1]["pose"] < rows[0]["pose"] and all(r["reachable"] for r in rows)
+    tol_check = next(c for c in report["reference_check"] if c["variant"] == "tolerance / 100")
+    assert tol_check["pose"] < 0.01 * rows[1]["pose"], (tol_check, rows)
+    kept = list(tmp_path.glob("proposed_reference_*.npz"))
+    assert len(kept) == 3 and not list(tmp_path.glob("proposed_gauss-seidel_*")), "references kept, runs removed"
+    ref = mc.modelica_reference("proposed", 0.1, 1e-8, PACKAGE_DIR, "bdf", 1e-10, tmp_path)
+    assert "cached" in ref and ref["energy"] == report["reference"]["energy"]
+    merged = mc.merge_reports([report])
+    assert merged["runs"].keys() == {"gauss-seidel"}
+    with pytest.raises(SystemExit):
+        mc.merge_reports([report, {**report, "tf": 0.2}])
 
 
 @pytest.mark.modelica_long
