@@ -6,7 +6,9 @@ simulated by rumoca at a tight tolerance; the co-simulated loop is the kit's own
 steps h, with the Gauss-Seidel and the Jacobi exchange. Both run without current and noise (the
 Modelica plant's random streams are not the FMU's) from the paper's initial state over [0, tf].
 
-The reference's solver: rumoca's implicit ``bdf`` (default) or its explicit ``rk-like``. The Nussbaum
+The reference's solver: rumoca's implicit ``bdf`` (default for the proposed and the backstepping loop)
+or its explicit ``rk-like`` (default for the conventional loop: faster there, 5.8 s against 11.4 s for
+1 s, energies equal to 4e-7). The Nussbaum
 observer's sign(Delta1) and |Delta1|^p (p < 1) terms make both crawl once Delta1 reaches 0 (the
 explicit solver: 2,324 s of wall time for 0.5 s of the proposed loop), so for the proposed and the
 backstepping loop the reference runs the observer with its Modelica-only parameter ``smoothing`` = w
@@ -323,7 +325,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--loop", choices=list(LOOPS), default="proposed")
     parser.add_argument("--stop-time", type=float, default=1.0, help="horizon tf in s (default 1)")
     parser.add_argument("--tolerance", type=float, default=1e-8, help="the Modelica run's rtol = atol (default 1e-8)")
-    parser.add_argument("--solver", choices=SOLVERS, default="bdf", help="rumoca's solver for the reference (default bdf)")
+    parser.add_argument("--solver", choices=SOLVERS, help="rumoca's solver for the reference (default: bdf for the proposed and "
+                        "backstepping loops, rk-like for the conventional loop, whose law has no sliding mode)")
     parser.add_argument("--smoothing", type=float, default=DEFAULT_SMOOTHING,
                         help=f"the Nussbaum observer's smoothing width w in the reference (default {DEFAULT_SMOOTHING:g}; "
                              "0: the exact law; ignored for the conventional loop)")
@@ -363,6 +366,8 @@ def main(argv: list[str] | None = None) -> int:
         ratio = GRID / h
         if not (h > 0 and abs(ratio - round(ratio)) < 1e-9):
             parser.error(f"--steps {h}: must divide the comparison grid of {GRID} s")
+    if args.solver is None:
+        args.solver = "bdf" if args.loop in NUSSBAUM_LOOPS else "rk-like"
     args.output.mkdir(parents=True, exist_ok=True)
     run_dirs = {(e, h): args.output / f"{args.loop}_{e}_{h:g}_{args.stop_time:g}" for e in args.exchange for h in args.steps}
     for (exchange, h), out in run_dirs.items():  # the co-simulated runs first: a kept reference may appear meanwhile
