@@ -338,6 +338,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--exchange", nargs="+", choices=EXCHANGES, default=list(EXCHANGES))
     parser.add_argument("--output", type=Path, default=Path("results/modelica_convergence"))
     parser.add_argument("--package", type=Path, default=DEFAULT_PACKAGE, help="the Modelica package directory UVCosim")
+    parser.add_argument("--runs-only", action="store_true",
+                        help="only run and keep the co-simulated runs, for a later call (e.g. while the reference runs elsewhere)")
     parser.add_argument("--fresh-reference", action="store_true", help="simulate the reference even if a kept one matches")
     parser.add_argument("--keep-runs", action="store_true", help="keep the co-simulated runs' records (a later call reuses them)")
     parser.add_argument("--merge", type=Path, nargs="+", metavar="REPORT.json",
@@ -373,6 +375,8 @@ def main(argv: list[str] | None = None) -> int:
     for (exchange, h), out in run_dirs.items():  # the co-simulated runs first: a kept reference may appear meanwhile
         cosim_run(args.loop, args.stop_time, h, exchange, out)
         print(f"ran {exchange} h = {h:g}", file=sys.stderr, flush=True)
+    if args.runs_only:
+        return 0
     ref = modelica_reference(args.loop, args.stop_time, args.tolerance, args.package, args.solver, args.smoothing,
                              args.output, reuse=not args.fresh_reference)
     print(f"reference: {describe_reference(ref)}, {ref['wall_s']:.0f} s wall", file=sys.stderr, flush=True)
