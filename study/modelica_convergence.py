@@ -12,8 +12,9 @@ or its explicit ``rk-like`` (default for the conventional loop: faster there, 5.
 observer's sign(Delta1) and |Delta1|^p (p < 1) terms make both crawl once Delta1 reaches 0 (the
 explicit solver: 2,324 s of wall time for 0.5 s of the proposed loop), so for the proposed and the
 backstepping loop the reference runs the observer with its Modelica-only parameter ``smoothing`` = w
-(default 1e-10): sign(Delta1) -> Delta1 / sqrt(Delta1^2 + w^2) in f2, which a stiff solver integrates
-in minutes. ``--check-reference`` measures what that and the tolerance cost: the same reference at
+(default 1e-9): sig(Delta1, p) -> Delta1 (Delta1^2 + w^2)^((p - 1)/2), sign(Delta1) -> Delta1 / sqrt(Delta1^2
++ w^2), which a stiff solver integrates in minutes (smoothing sign alone leaves |Delta1|^(1/3), whose
+unbounded slope at 0 makes bdf crawl). ``--check-reference`` measures what that and the tolerance cost: the same reference at
 w / 100 and at tolerance / 100, and (``--exact-window T``) the exact law (w = 0, ``rk-like``) over [0, T].
 
 Per run, on the 10 ms grid of the reference: the largest pose difference max |eta_cosim - eta_mo| (m or
@@ -64,7 +65,7 @@ SYSTEMS = Path(__file__).resolve().parent / "systems"
 
 NUSSBAUM_LOOPS = ("proposed", "backstepping")  # the loops whose observer takes ``smoothing``
 SOLVERS = ("bdf", "rk-like")
-DEFAULT_SMOOTHING = 1e-10  # m, rad: the observer's smoothing width w of sign(Delta1) in the reference (Nussbaum loops)
+DEFAULT_SMOOTHING = 1e-9  # m, rad: the observer's smoothing width w of sign(Delta1), sig(Delta1, p) in the reference
 # (start, end) s: the start, the Nussbaum seeking phase where an earlier comparison found 0.12 m / 0.16 rad
 # (issue 28), the rest of the paper's 200 s
 WINDOWS = ((0.0, 15.0), (15.0, 28.0), (28.0, 200.0))

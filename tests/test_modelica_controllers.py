@@ -340,7 +340,7 @@ def test_convergence_study_command_brief(tmp_path, capsys):
             "--output", str(tmp_path), "--package", str(PACKAGE_DIR)]
     assert mc.main(args + ["--check-reference"]) == 0
     text = capsys.readouterr().out
-    assert "rumoca bdf, tolerance 1e-08, observer smoothing w = 1e-10" in text and "tolerance / 100" in text
+    assert "rumoca bdf, tolerance 1e-08, observer smoothing w = 1e-09" in text and "tolerance / 100" in text
     report = json.loads((tmp_path / "proposed_gauss-seidel.json").read_text())
     rows = report["runs"]["gauss-seidel"]
     assert rows[1]["pose"] < rows[0]["pose"] and all(r["reachable"] for r in rows)
@@ -348,7 +348,7 @@ def test_convergence_study_command_brief(tmp_path, capsys):
     assert tol_check["pose"] < 0.01 * rows[1]["pose"], (tol_check, rows)
     kept = list(tmp_path.glob("proposed_reference_*.npz"))
     assert len(kept) == 3 and not list(tmp_path.glob("proposed_gauss-seidel_*")), "references kept, runs removed"
-    ref = mc.modelica_reference("proposed", 0.1, 1e-8, PACKAGE_DIR, "bdf", 1e-10, tmp_path)
+    ref = mc.modelica_reference("proposed", 0.1, 1e-8, PACKAGE_DIR, "bdf", 1e-9, tmp_path)
     assert "cached" in ref and ref["energy"] == report["reference"]["energy"]
     merged = mc.merge_reports([report])
     assert merged["runs"].keys() == {"gauss-seidel"}
@@ -371,6 +371,23 @@ def test_cosimulated_loop_converges_to_the_monolithic_loop(tmp_path):
     assert 0.7 < p < 1.5, rows
     assert rows[1]["pose"] < 2e-3 and all(r["reachable"] for r in rows)
     assert abs(rows[1]["energy"] - report["reference"]["energy"]) < abs(rows[0]["energy"] - report["reference"]["energy"])
+
+
+@pytest.mark.modelica_long
+def test_convergence_study_over_the_seeking_phase(tmp_path):
+    """The documented command over the Nussbaum seeking phase (30 s of the proposed loop, bdf reference with
+    the observer's smoothing, Gauss-Seidel at 2 and 1 ms): the report has the three windows, every run
+    stays in the band, and the reference's own tolerance error is far below the co-simulation's difference."""
+    _rumoca()
+    from uvcosim.study import modelica_convergence as mc
+    assert mc.main(["--loop", "proposed", "--stop-time", "30", "--steps", "0.002", "0.001", "--exchange", "gauss-seidel",
+                    "--check-reference", "--output", str(tmp_path), "--package", str(PACKAGE_DIR)]) == 0
+    report = json.loads((tmp_path / "proposed_gauss-seidel.json").read_text())
+    rows = report["runs"]["gauss-seidel"]
+    assert [(w["t0"], w["t1"]) for w in rows[0]["windows"]] == [(0.0, 15.0), (15.0, 28.0), (28.0, 30.0)]
+    assert all(r["reachable"] and np.isfinite(r["pose"]) for r in rows)
+    tol_check = next(c for c in report["reference_check"] if c["variant"] == "tolerance / 100")
+    assert tol_check["pose"] < 0.1 * rows[1]["pose"], (tol_check, rows)
 
 
 def test_lmi_designed_gains_as_a_modifier():

@@ -2,7 +2,7 @@ within UVCosim.Controllers;
 block NussbaumObserver "Nussbaum-type state observer of the proposed scheme, eq. (7), (9), (10) (FMU NussbaumObserver)"
   extends UVCosim.Data.NussbaumObserverData;
   parameter UVCosim.Data.ControllerVehicleData vehicle "vehicle matrices (D1), those the FMU carries";
-  parameter Real smoothing(min = 0) = 0 "not an FMU parameter: width w (m, rad) of a smoothed sign(Delta1) in f2, Delta1 / sqrt(Delta1^2 + w^2) (0: the law exactly, as the FMU); > 0 only for a stiff solver's reference (docs/modelica.md)";
+  parameter Real smoothing(min = 0) = 0 "not an FMU parameter: width w (m, rad) of the smoothed sign(Delta1) and sig(Delta1, p) terms, x (x^2 + w^2)^((p - 1)/2) (0: the law exactly, as the FMU); > 0 only for a stiff solver's reference (docs/modelica.md)";
 
   UVCosim.Interfaces.RealInput eta_meas[6](unit = {"m", "m", "m", "rad", "rad", "rad"}) "measured pose [x, y, z, phi, theta, psi]";
   UVCosim.Interfaces.RealInput u[8](each unit = "N") "applied thruster forces (the same u the plant receives)";
@@ -41,12 +41,12 @@ equation
   assert(alpha > 0 and alpha < 1 and obs_gamma1 > 0 and obs_gamma1 < 1 and obs_gamma2 > 1, "NussbaumObserver: need alpha, obs_gamma1 in (0, 1) and obs_gamma2 > 1 (9), got alpha = " + String(alpha) + ", obs_gamma1 = " + String(obs_gamma1) + ", obs_gamma2 = " + String(obs_gamma2));
   assert(p0 > 0 and p_tau > 0, "NussbaumObserver: p0 = " + String(p0) + " and p_tau = " + String(p_tau) + " s must be > 0 (9)");
   delta_1 = eta_meas - x1_hat;
-  sig_alpha = sig(delta_1, alpha);
+  sig_alpha = sigSmooth(delta_1, alpha, smoothing);
   xi_1 = k4 * q1;
   xi_2 = k6 * (delta_1 + q2);
   p_t = p0 + tanh(time / p_tau);
   // (9): f1 = k0 q1 + k1 sig(D1, gamma1) + k2 D1 + k3 sig(D1, gamma2) - p(t) (a1 N(xi1) - 1), N(xi) = xi^2 cos(xi)
-  f1 = k0 * q1 + k1 * sig(delta_1, obs_gamma1) + k2 * delta_1 + k3 * sig(delta_1, obs_gamma2) - p_t * {a1 * xi_1[i] ^ 2 * cos(xi_1[i]) - 1.0 for i in 1:6};
+  f1 = k0 * q1 + k1 * sigSmooth(delta_1, obs_gamma1, smoothing) + k2 * delta_1 + k3 * sigSmooth(delta_1, obs_gamma2, smoothing) - p_t * {a1 * xi_1[i] ^ 2 * cos(xi_1[i]) - 1.0 for i in 1:6};
   //      f2 = (T1^2 + 1) P1/P2 sig(D1, alpha) + k5 sign(D1) - p(t) (a2 N(xi2) - 1)
   f2 = f2_gain .* sig_alpha + k5 * sigSmooth(delta_1, 0.0, smoothing) - p_t * {a2 * xi_2[i] ^ 2 * cos(xi_2[i]) - 1.0 for i in 1:6};
   // D1, D3: E(eta_meas) u = J(eta_meas) M^-1 B u, plus the controller's network output (0 with share_W = false)
@@ -69,8 +69,9 @@ starts there), x2_hat = -T1 x1_hat0, q1 = q2 = 0. The gains T1, L1, L2, P1, P2 a
 (see UVCosim.Data.NussbaumObserverData).</p>
 <p>The sign and fractional-power terms are written without events (inside functions): the observer
 is a sliding-mode system, and an event per sign change of Delta1 would stall any integrator. The
-Modelica-only parameter smoothing = w &gt; 0 replaces sign(Delta1) in f2 by Delta1 / sqrt(Delta1^2 + w^2),
-which a stiff solver integrates quickly; the default w = 0 is the law (and the FMU's). The smoothed
+Modelica-only parameter smoothing = w &gt; 0 replaces sig(Delta1, p) = sign(Delta1) |Delta1|^p by
+Delta1 (Delta1^2 + w^2)^((p - 1)/2) (p = 0: sign(Delta1) by Delta1 / sqrt(Delta1^2 + w^2)), which a stiff
+solver integrates quickly; the default w = 0 is the law (and the FMU's). The smoothed
 loop approaches the exact one only as w^(1/3) (Delta1 settles where k1 |Delta1|^(1/3) balances the
 residual), see docs/modelica.md.
 Python slave: uvcosim.controllers.nussbaum_observer.NussbaumObserver.</p>
