@@ -180,13 +180,13 @@ def compare(ref: dict, run: dict) -> dict:
 
 def reference_check(loop: str, tf: float, tol: float, package: Path, solver: str, smoothing: float, ref: dict,
                     cache_dir: Path | None, exact_window: float | None) -> list[dict]:
-    """The reference's own error: the same reference with w / 100, with tolerance / 100 and (over
-    [0, exact_window]) the exact law by the explicit solver, each against ``ref``. The smoothed loop
-    approaches the exact one as w^(1/3) (docs/modelica.md), so the w-reference is off the exact law by
-    about the w / 100 difference / (100^(1/3) - 1) = / 3.64."""
+    """The reference's own error: the same reference with 10 w (cheaper than w / 10), with tolerance / 100
+    and (over [0, exact_window]) the exact law by the explicit solver, each against ``ref``. The smoothed
+    loop approaches the exact one as about w^(1/3) (docs/modelica.md), so the w-reference is off the exact
+    law by about the 10 w difference / (10^(1/3) - 1) = / 1.15 (the row's ``estimated_error``)."""
     variants = []
     if loop in NUSSBAUM_LOOPS and smoothing > 0:
-        variants.append(("smoothing / 100", tf, solver, tol, smoothing / 100))
+        variants.append(("smoothing x 10", tf, solver, tol, smoothing * 10))
     variants.append(("tolerance / 100", tf, solver, tol / 100, smoothing))
     if exact_window:
         variants.append(("exact law, rk-like", min(exact_window, tf), "rk-like", tol, 0.0))
@@ -200,6 +200,10 @@ def reference_check(loop: str, tf: float, tol: float, package: Path, solver: str
                     "wall_s": other["wall_s"], "pose": diff["pose"], "pose_time": diff["pose_time"],
                     "thrust": diff["thrust"], "windows": diff["windows"],
                     "energy_rel": (other["energy"] - ref["energy"]) / ref["energy"] if t_end == tf else None})
+        if label.startswith("smoothing"):
+            out[-1]["estimated_error"] = {"pose": diff["pose"] / (10 ** (1 / 3) - 1), "thrust": diff["thrust"] / (10 ** (1 / 3) - 1),
+                                          "windows": [{k: (v / (10 ** (1 / 3) - 1) if k in ("position", "angle", "thrust") else v)
+                                                       for k, v in w.items()} for w in diff["windows"]]}
         print(f"reference check {label}: {out[-1]}", file=sys.stderr, flush=True)
     return out
 
@@ -253,11 +257,18 @@ def markdown(report: dict) -> str:
                 lines.append(f"| {exchange} | {1e3 * r['h']:g} | " + " | ".join(parts) + " |")
     if report.get("reference_check"):
         lines += ["", "The reference's own error (each variant against the reference above):", "",
-                  "| variant | window (s) | max pose diff | max thrust diff (N) | energy rel. diff | wall (s) |", "|---|---|---|---|---|---|"]
+                  "| variant | window (s) | max pose diff | max thrust diff (N) | energy rel. diff | wall (s) | by window: pos, ang (m, rad) |",
+                  "|---|---|---|---|---|---|---|"]
         for c in report["reference_check"]:
             e = "" if c["energy_rel"] is None else f"{c['energy_rel']:+.2e}"
+            wins = "; ".join(f"{w['t0']:g}-{w['t1']:g} s: {w['position']:.1e}, {w['angle']:.1e}" for w in c["windows"])
             lines.append(f"| {c['variant']} ({describe_reference(c)}) | 0-{c['tf']:g} | {c['pose']:.3e} | "
-                         f"{c['thrust']:.3e} | {e} | {c['wall_s']:.0f} |")
+                         f"{c['thrust']:.3e} | {e} | {c['wall_s']:.0f} | {wins} |")
+            if "estimated_error" in c:
+                est = c["estimated_error"]
+                wins = "; ".join(f"{w['t0']:g}-{w['t1']:g} s: {w['position']:.1e}, {w['angle']:.1e}" for w in est["windows"])
+                lines.append(f"| estimated error of the reference (the row above / (10^(1/3) - 1)) | 0-{c['tf']:g} | "
+                             f"{est['pose']:.3e} | {est['thrust']:.3e} | | | {wins} |")
     return "\n".join(lines)
 
 
@@ -332,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"the Nussbaum observer's smoothing width w in the reference (default {DEFAULT_SMOOTHING:g}; "
                              "0: the exact law; ignored for the conventional loop)")
     parser.add_argument("--check-reference", action="store_true",
-                        help="also run the reference at smoothing / 100 and tolerance / 100 and report the differences")
+                        help="also run the reference at 10 x smoothing and tolerance / 100 and report the differences")
     parser.add_argument("--exact-window", type=float, metavar="T",
                         help="with --check-reference: also the exact law (w = 0) by rk-like over [0, T] (slow: minutes per 0.1 s)")
     parser.add_argument("--steps", type=float, nargs="+", default=list(STEPS), help="communication steps h in s")

@@ -331,9 +331,9 @@ def test_observed_order_and_arguments():
 
 def test_convergence_study_command_brief(tmp_path, capsys):
     """The documented command, brief: 0.1 s of the proposed loop, the bdf reference with the observer's
-    smoothing, two steps of the Gauss-Seidel exchange and the reference check (tolerance / 100 must
-    change the reference by far less than the co-simulation differs from it); the report, its tables
-    and the kept reference (read back on a second call)."""
+    smoothing, two steps of the Gauss-Seidel exchange and the reference check (tolerance / 100 and 10 w
+    must change the reference by far less than the co-simulation differs from it); the report, its
+    tables and the kept reference (read back on a second call)."""
     _rumoca()
     from uvcosim.study import modelica_convergence as mc
     args = ["--loop", "proposed", "--stop-time", "0.1", "--steps", "0.01", "0.005", "--exchange", "gauss-seidel",
@@ -346,6 +346,9 @@ def test_convergence_study_command_brief(tmp_path, capsys):
     assert rows[1]["pose"] < rows[0]["pose"] and all(r["reachable"] for r in rows)
     tol_check = next(c for c in report["reference_check"] if c["variant"] == "tolerance / 100")
     assert tol_check["pose"] < 0.01 * rows[1]["pose"], (tol_check, rows)
+    w_check = next(c for c in report["reference_check"] if c["variant"] == "smoothing x 10")
+    assert w_check["estimated_error"]["pose"] < 0.1 * rows[1]["pose"], (w_check, rows)
+    assert "estimated error of the reference" in text
     kept = list(tmp_path.glob("proposed_reference_*.npz"))
     assert len(kept) == 3 and not list(tmp_path.glob("proposed_gauss-seidel_*")), "references kept, runs removed"
     ref = mc.modelica_reference("proposed", 0.1, 1e-8, PACKAGE_DIR, "bdf", 1e-9, tmp_path)
