@@ -23,7 +23,8 @@ sum_j int u_j^2 dt of both (trapezoid rule on each run's own grid; the Modelica 
 state), the worst true |e|/b of (51) and its verdict (uvcosim.study.metrics.region_check), the
 observed order of convergence p between successive h: log(d(h1)/d(h2)) / log(h1/h2), and the same
 differences by time window (:data:`WINDOWS`: the start, the Nussbaum seeking phase 15-28 s, the rest),
-position (m) and angles (rad) apart.
+position (m) and angles (rad) apart; and, needing no reference, each co-simulated run against the run
+at the next smaller h (``successive``).
 
 Command line (CPU-heavy: run under nice)::
 
@@ -255,6 +256,13 @@ def markdown(report: dict) -> str:
                 parts = [f"{r['windows'][i]['position']:.3e} | {_p(cells[i][0][k])} | {r['windows'][i]['angle']:.3e} | {_p(cells[i][1][k])}"
                          for i in range(len(windows))]
                 lines.append(f"| {exchange} | {1e3 * r['h']:g} | " + " | ".join(parts) + " |")
+    if report.get("successive"):
+        lines += ["", "The co-simulated runs against each other (each h against the next smaller one, no reference):", "",
+                  "| exchange | h vs h_next (ms) | max pose diff | max thrust diff (N) | by window: pos, ang (m, rad) |", "|---|---|---|---|---|"]
+        for exchange, rows in report["successive"].items():
+            for r in rows:
+                wins = "; ".join(f"{w['t0']:g}-{w['t1']:g} s: {w['position']:.2e}, {w['angle']:.2e}" for w in r["windows"])
+                lines.append(f"| {exchange} | {1e3 * r['h']:g} vs {1e3 * r['h_next']:g} | {r['pose']:.3e} | {r['thrust']:.3e} | {wins} |")
     if report.get("reference_check"):
         lines += ["", "The reference's own error (each variant against the reference above):", "",
                   "| variant | window (s) | max pose diff | max thrust diff (N) | energy rel. diff | wall (s) | by window: pos, ang (m, rad) |",
@@ -326,6 +334,7 @@ def merge_reports(reports: list[dict]) -> dict:
     merged = {**first, "runs": {}}
     for report in reports:
         merged["runs"].update(report["runs"])
+        merged.setdefault("successive", {}).update(report.get("successive", {}))
         if report.get("reference_check"):
             merged["reference_check"] = report["reference_check"]
     merged["runs"] = {e: merged["runs"][e] for e in EXCHANGES if e in merged["runs"]}
@@ -401,17 +410,26 @@ def main(argv: list[str] | None = None) -> int:
     if args.check_reference:
         report["reference_check"] = reference_check(args.loop, args.stop_time, args.tolerance, args.package, args.solver,
                                                     ref["smoothing"], ref, args.output, args.exact_window)
+    on_grid: dict = {}
     for exchange in args.exchange:
         rows = []
         for h in sorted(args.steps, reverse=True):
             out = run_dirs[(exchange, h)]
             run = cosim_run(args.loop, args.stop_time, h, exchange, out)
             rows.append({"h": h, **compare(ref, run)})
+            idx = np.searchsorted(run["t"], ref["t"] - 1e-9)
+            on_grid[(exchange, h)] = (run["eta"][idx], run["u"][idx])
             if not args.keep_runs:
                 shutil.rmtree(out, ignore_errors=True)
             print(f"{exchange} h = {h:g}: " + json.dumps({k: v for k, v in rows[-1].items() if k != "trace"}),
                   file=sys.stderr, flush=True)
         report["runs"][exchange] = rows
+        # the runs against each other (no reference): each h against the next smaller one
+        hs = sorted(args.steps, reverse=True)
+        report.setdefault("successive", {})[exchange] = [
+            {"h": a, "h_next": b, **{k: v for k, v in differences({"eta": on_grid[(exchange, b)][0], "u": on_grid[(exchange, b)][1]},
+                                                                   ref["t"], *on_grid[(exchange, a)]).items() if k != "trace"}}
+            for a, b in zip(hs, hs[1:])]
     name = args.loop if len(args.exchange) == len(EXCHANGES) else f"{args.loop}_{'_'.join(args.exchange)}"
     (args.output / f"{name}.json").write_text(json.dumps(report, indent=1))
     print(markdown(report))
