@@ -311,8 +311,14 @@ def test_examples_run_with_the_noise_on(kind):
 @pytest.mark.modelica_long
 @pytest.mark.parametrize("kind", list(EXAMPLES))
 def test_examples_over_the_papers_200s(kind):
-    """The documented 200 s run (docs/modelica.md): finite, and the energy the example integrates."""
-    result = _simulate(f"UVCosim.Examples.{EXAMPLES[kind]}", 200.0, tol=1e-6, dt=0.1)
+    """The documented 200 s run (docs/modelica.md): finite, and the energy the example integrates (the
+    Nussbaum loops by bdf with the observer's smoothing, as the study's reference)."""
+    if kind == "conventional":
+        result = _simulate(f"UVCosim.Examples.{EXAMPLES[kind]}", 200.0, tol=1e-6, dt=0.1)
+    else:
+        source = f"model L\n  extends UVCosim.Examples.{EXAMPLES[kind]}(observer(smoothing = 1e-9));\nend L;\n"
+        compiled = _session().loads(source, model="L")
+        result = compiled.simulate((0.0, 200.0), dt=0.1, config=_rumoca().SimConfig(solver="bdf", rtol=1e-8, atol=1e-8))
     e = np.column_stack([np.asarray(result[f"e[{i + 1}]"]) for i in range(6)])
     assert np.all(np.isfinite(e)) and np.isfinite(np.asarray(result["energy"])[-1])
 
