@@ -294,9 +294,10 @@ def figure(reports: list[dict], path: Path) -> Path:
             label = f"{report['loop']} ({report['tf']:g} s), {exchange}"
             axes[0].loglog(h, [r["pose"] for r in rows], style, label=label)
             axes[1].loglog(h, [r["thrust"] for r in rows], style, label=label)
-    for ax, what in zip(axes[:2], ("max |eta_cosim - eta_modelica| (m, rad)", "max |u_cosim - u_modelica| (N)")):
-        hs = np.array([0.2, 10.0])
-        ax.loglog(hs, ax.get_ylim()[0] * 2 * hs / hs[0], ":", color="gray", label="slope 1")
+    first = next(iter(reports[0]["runs"].values()))[0]  # the first report's largest h: the slope-1 line starts there
+    for ax, key, what in zip(axes[:2], ("pose", "thrust"), ("max |eta_cosim - eta_modelica| (m, rad)", "max |u_cosim - u_modelica| (N)")):
+        hs = np.array([0.2, 1e3 * first["h"]])
+        ax.loglog(hs, first[key] * hs / hs[-1], ":", color="gray", label="slope 1 (first order in h)")
         ax.set_xlabel("communication step h (ms)")
         ax.set_ylabel(what)
         ax.grid(True, which="both", alpha=0.3)
