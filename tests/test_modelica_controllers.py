@@ -360,7 +360,9 @@ def test_convergence_study_command_brief(tmp_path, capsys):
     ref = mc.modelica_reference("proposed", 0.1, 1e-8, PACKAGE_DIR, "bdf", 1e-9, tmp_path)
     assert "cached" in ref and ref["energy"] == report["reference"]["energy"]
     merged = mc.merge_reports([report])
-    assert merged["runs"].keys() == {"gauss-seidel"}
+    assert merged["runs"].keys() == {"gauss-seidel"} and merged["successive"]["gauss-seidel"][0]["h_next"] == 0.005
+    assert mc.main(["--figure", str(tmp_path / "proposed_gauss-seidel.json"), "--output", str(tmp_path / "fig")]) == 0
+    assert (tmp_path / "fig" / "modelica_convergence.png").stat().st_size > 10_000
     with pytest.raises(SystemExit):
         mc.merge_reports([report, {**report, "tf": 0.2}])
 
