@@ -376,7 +376,7 @@ def test_cosimulated_loop_converges_to_the_monolithic_loop(tmp_path):
     from uvcosim.study import modelica_convergence as mc
     assert mc.main(["--loop", "conventional", "--stop-time", "0.05", "--steps", "0.01", "0.005", "--exchange",
                     "gauss-seidel", "--output", str(tmp_path), "--package", str(PACKAGE_DIR)]) == 0
-    report = json.loads((tmp_path / "conventional.json").read_text())
+    report = json.loads((tmp_path / "conventional_gauss-seidel.json").read_text())
     rows = report["runs"]["gauss-seidel"]
     p = mc.observed_orders(rows, "pose")[1]
     assert 0.7 < p < 1.5, rows
