@@ -285,11 +285,40 @@ def test_examples_follow_the_python_loop(kind, tf, tol):
     assert d_u < 0.05, d_u
 
 
+@pytest.mark.parametrize("kind", list(EXAMPLES))
+def test_examples_run_with_the_noise_on(kind):
+    """Current and sensor noise on (the loops' noise_enabled switch): with the blocks started from their
+    start parameters (issue 24) rather than from eta_meas(t0), which holds a discrete noise state,
+    rumoca initialises and runs each loop; the observer starts at x1_hat0 although eta_meas(t0) is
+    not the pose, and the noise reaches the controller through eta_meas = eta + noise."""
+    source = (f"model Noisy\n  extends UVCosim.Examples.{EXAMPLES[kind]}(current_enabled = true, noise_enabled = true);\n"
+              "end Noisy;\n")
+    result = _simulate("Noisy", 0.05, tol=1e-6, source=source)
+    noise = np.column_stack([np.asarray(result[f"plant.noise[{i + 1}]"]) for i in range(6)])
+    eta = np.column_stack([np.asarray(result[f"plant.eta[{i + 1}]"]) for i in range(6)])
+    meas = np.column_stack([np.asarray(result[f"plant.eta_meas[{i + 1}]"]) for i in range(6)])
+    x1 = np.column_stack([np.asarray(result[f"observer.x1_hat[{i + 1}]"]) for i in range(6)])
+    assert np.all(np.isfinite(eta)) and np.all(np.isfinite(np.asarray(result["energy"])))
+    assert np.max(np.abs(noise[-1])) > 1e-6, "the sensor noise must be on"
+    np.testing.assert_allclose(meas, eta + noise, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(x1[0], ETA0, rtol=0, atol=1e-12)  # x1_hat0, the plant's default eta0
+    quiet = _simulate("Loop", 0.05, tol=1e-6, source=_loop_source(kind))
+    d_u = max(np.max(np.abs(np.asarray(result[f"controller.u[{j + 1}]"])[-1] - np.asarray(quiet[f"controller.u[{j + 1}]"])[-1]))
+              for j in range(8))
+    assert d_u > 1e-6, "the noise (and the current) must reach the thrust"
+
+
 @pytest.mark.modelica_long
 @pytest.mark.parametrize("kind", list(EXAMPLES))
 def test_examples_over_the_papers_200s(kind):
-    """The documented 200 s run (docs/modelica.md): finite, and the energy the example integrates."""
-    result = _simulate(f"UVCosim.Examples.{EXAMPLES[kind]}", 200.0, tol=1e-6, dt=0.1)
+    """The documented 200 s run (docs/modelica.md): finite, and the energy the example integrates (the
+    Nussbaum loops by bdf with the observer's smoothing, as the study's reference)."""
+    if kind == "conventional":
+        result = _simulate(f"UVCosim.Examples.{EXAMPLES[kind]}", 200.0, tol=1e-6, dt=0.1)
+    else:
+        source = f"model L\n  extends UVCosim.Examples.{EXAMPLES[kind]}(observer(smoothing = 1e-9));\nend L;\n"
+        compiled = _session().loads(source, model="L")
+        result = compiled.simulate((0.0, 200.0), dt=0.1, config=_rumoca().SimConfig(solver="bdf", rtol=1e-8, atol=1e-8))
     e = np.column_stack([np.asarray(result[f"e[{i + 1}]"]) for i in range(6)])
     assert np.all(np.isfinite(e)) and np.isfinite(np.asarray(result["energy"])[-1])
 
@@ -306,6 +335,38 @@ def test_observed_order_and_arguments():
         mc.main(["--steps", "0.003"])  # does not divide the 10 ms comparison grid
 
 
+def test_convergence_study_command_brief(tmp_path, capsys):
+    """The documented command, brief: 0.1 s of the proposed loop, the bdf reference with the observer's
+    smoothing, two steps of the Gauss-Seidel exchange and the reference check (tolerance / 100 and 10 w
+    must change the reference by far less than the co-simulation differs from it); the report, its
+    tables and the kept reference (read back on a second call)."""
+    _rumoca()
+    from uvcosim.study import modelica_convergence as mc
+    args = ["--loop", "proposed", "--stop-time", "0.1", "--steps", "0.01", "0.005", "--exchange", "gauss-seidel",
+            "--output", str(tmp_path), "--package", str(PACKAGE_DIR)]
+    assert mc.main(args + ["--check-reference"]) == 0
+    text = capsys.readouterr().out
+    assert "rumoca bdf, tolerance 1e-08, observer smoothing w = 1e-09" in text and "tolerance / 100" in text
+    report = json.loads((tmp_path / "proposed_gauss-seidel.json").read_text())
+    rows = report["runs"]["gauss-seidel"]
+    assert rows[1]["pose"] < rows[0]["pose"] and all(r["reachable"] for r in rows)
+    tol_check = next(c for c in report["reference_check"] if c["variant"] == "tolerance / 100")
+    assert tol_check["pose"] < 0.01 * rows[1]["pose"], (tol_check, rows)
+    w_check = next(c for c in report["reference_check"] if c["variant"] == "smoothing x 10")
+    assert w_check["estimated_error"]["pose"] < 0.1 * rows[1]["pose"], (w_check, rows)
+    assert "estimated error of the reference" in text
+    kept = list(tmp_path.glob("proposed_reference_*.npz"))
+    assert len(kept) == 3 and not list(tmp_path.glob("proposed_gauss-seidel_*")), "references kept, runs removed"
+    ref = mc.modelica_reference("proposed", 0.1, 1e-8, PACKAGE_DIR, "bdf", 1e-9, tmp_path)
+    assert "cached" in ref and ref["energy"] == report["reference"]["energy"]
+    merged = mc.merge_reports([report])
+    assert merged["runs"].keys() == {"gauss-seidel"} and merged["successive"]["gauss-seidel"][0]["h_next"] == 0.005
+    assert mc.main(["--figure", str(tmp_path / "proposed_gauss-seidel.json"), "--output", str(tmp_path / "fig")]) == 0
+    assert (tmp_path / "fig" / "modelica_convergence.png").stat().st_size > 10_000
+    with pytest.raises(SystemExit):
+        mc.merge_reports([report, {**report, "tf": 0.2}])
+
+
 @pytest.mark.modelica_long
 def test_cosimulated_loop_converges_to_the_monolithic_loop(tmp_path):
     """The kit's own run (uvcosim run, plant FMU, Python slaves) of the conventional loop over 0.05 s at
@@ -315,12 +376,29 @@ def test_cosimulated_loop_converges_to_the_monolithic_loop(tmp_path):
     from uvcosim.study import modelica_convergence as mc
     assert mc.main(["--loop", "conventional", "--stop-time", "0.05", "--steps", "0.01", "0.005", "--exchange",
                     "gauss-seidel", "--output", str(tmp_path), "--package", str(PACKAGE_DIR)]) == 0
-    report = json.loads((tmp_path / "conventional.json").read_text())
+    report = json.loads((tmp_path / "conventional_gauss-seidel.json").read_text())
     rows = report["runs"]["gauss-seidel"]
     p = mc.observed_orders(rows, "pose")[1]
     assert 0.7 < p < 1.5, rows
     assert rows[1]["pose"] < 2e-3 and all(r["reachable"] for r in rows)
     assert abs(rows[1]["energy"] - report["reference"]["energy"]) < abs(rows[0]["energy"] - report["reference"]["energy"])
+
+
+@pytest.mark.modelica_long
+def test_convergence_study_over_the_seeking_phase(tmp_path):
+    """The documented command over the Nussbaum seeking phase (30 s of the proposed loop, bdf reference with
+    the observer's smoothing, Gauss-Seidel at 2 and 1 ms): the report has the three windows, every run
+    stays in the band, and the reference's own tolerance error is far below the co-simulation's difference."""
+    _rumoca()
+    from uvcosim.study import modelica_convergence as mc
+    assert mc.main(["--loop", "proposed", "--stop-time", "30", "--steps", "0.002", "0.001", "--exchange", "gauss-seidel",
+                    "--check-reference", "--output", str(tmp_path), "--package", str(PACKAGE_DIR)]) == 0
+    report = json.loads((tmp_path / "proposed_gauss-seidel.json").read_text())
+    rows = report["runs"]["gauss-seidel"]
+    assert [(w["t0"], w["t1"]) for w in rows[0]["windows"]] == [(0.0, 15.0), (15.0, 28.0), (28.0, 30.0)]
+    assert all(r["reachable"] and np.isfinite(r["pose"]) for r in rows)
+    tol_check = next(c for c in report["reference_check"] if c["variant"] == "tolerance / 100")
+    assert tol_check["pose"] < 0.1 * rows[1]["pose"], (tol_check, rows)
 
 
 def test_lmi_designed_gains_as_a_modifier():
@@ -338,3 +416,104 @@ def test_lmi_designed_gains_as_a_modifier():
     assert np.asarray(result["observer.x1_hat[1]"])[-1] == pytest.approx(1.0, abs=1e-3)
     with pytest.raises(ValueError, match="infeasible"):
         modelica_records.lmi_modifier(0.1, 2.0)  # delta above T1 / sqrt(2)
+
+
+# ----------------------------------------------------------------------------------------------
+# issue 24's start parameters: the blocks start from them, as the FMUs and the slaves do
+# ----------------------------------------------------------------------------------------------
+ETA0 = np.array([1.0, 1.0, -1.0, 0.698132, 0.698132, 0.698132])  # the plant's default eta0
+X_D0, X_D_DOT0 = np.array([0.0, 0.0, -2.0, 0.0, 0.0, 0.0]), np.array([0.8, 0.0, 0.0, 0.0, 0.0, 0.0])
+SHIFT = np.array([0.08, -0.05, 0.04, 0.03, -0.02, 0.05])
+# block -> (start parameters unlike the inputs, the held inputs, the state compared at t0 (Modelica names))
+STARTS = {
+    "NussbaumObserver": ({"x1_hat0": ETA0 + SHIFT},
+                         {"eta_meas": ETA0, "u": np.linspace(-300.0, 400.0, 8), "F_hat": 0.01 * SHIFT}, ("x1_hat", "x2_hat")),
+    "HighGainObserver": ({"x1_hat0": ETA0 + SHIFT},
+                         {"eta_meas": ETA0, "u": np.linspace(-300.0, 400.0, 8), "F_hat": 0.01 * SHIFT}, ("x1_hat", "x2_hat")),
+    "RegionTrackingController": ({"eta0": ETA0 + SHIFT, "x_d0": X_D0 - 0.5 * SHIFT, "x_d_dot0": X_D_DOT0 + SHIFT},
+                                 {"eta_meas": ETA0, "x1_hat": ETA0, "x2_hat": -2.5 * ETA0, "x_d": X_D0, "x_d_dot": X_D_DOT0}, ("x2c",)),
+    "BacksteppingController": ({"eta0": ETA0 + SHIFT, "x_d0": X_D0 - 0.5 * SHIFT, "x_d_dot0": X_D_DOT0 + SHIFT},
+                               {"eta_meas": ETA0, "x1_hat": ETA0, "x2_hat": -2.5 * ETA0, "x_d": X_D0, "x_d_dot": X_D_DOT0}, ("x2c",)),
+    "ConventionalRegionController": ({"eta0": ETA0 + 3 * SHIFT, "x_d0": X_D0 - 0.5 * SHIFT, "x_d_dot0": X_D_DOT0 + SHIFT},
+                                     {"eta_meas": ETA0, "nu_hat": 0.1 * SHIFT, "x_d": X_D0, "x_d_dot": X_D_DOT0}, ("v_sf",)),
+}
+
+
+def _slave_state(slave, name):
+    if name in ("x1_hat", "x2_hat"):
+        column = {"x1_hat": 0, "x2_hat": 1}[name]
+        return np.array([row[column] for row in np.asarray(slave.state, dtype=float)])
+    return np.array(getattr(slave, name), dtype=float)
+
+
+@pytest.mark.parametrize("block", list(STARTS))
+def test_block_starts_from_the_start_parameters_as_the_slave(block):
+    """Issue 24: a block with start parameters (x1_hat0; eta0, x_d0, x_d_dot0) unlike its inputs at t0
+    starts with the state the slave starts with under the same parameters and inputs (to 1e-12), not
+    the one its inputs would give. Over the run, the slave holds its operating point over the first
+    step (as the FMU does) and the inputs after it; the block fed the same held inputs gives the
+    slave's outputs at the grid over 0.1 s (the slave's RK4 at 1 ms; the Nussbaum observer's less
+    than first-order RK4, as above)."""
+    import warnings
+    starts, inputs, state_names = STARTS[block]
+    cls = ctl_build.slave_class(ctl_build.model_of(block))
+    slave = cls("b", backend="python", **{k: v.tolist() for k, v in starts.items()})
+    slave.setup(0.0)
+    h, n = 0.01, 10
+    held = {name: [] for name in inputs}
+    outputs = {p.name: [] for p in cls.OUTPUTS}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for k in range(n + 1):
+            for name, value in inputs.items():
+                slave.set_input(name, value)
+            slave.update_outputs(k * h)
+            if k == 0:
+                start_state = {name: _slave_state(slave, name) for name in state_names}
+            for name in inputs:
+                held[name].append(np.array(slave.inp[name], dtype=float))  # over [t_k, t_k + h): the operating point at k = 0
+            for p in cls.OUTPUTS:
+                outputs[p.name].append(np.atleast_1d(np.array(slave.get_output(p.name), dtype=float)))
+            if k < n:
+                slave.do_step(k * h, h)
+    assert any("initial operating point" in str(w.message) for w in caught), "the slave must warn that it starts from its parameters"
+    modifiers = ", ".join(f"{k} = {_literal(v)}" for k, v in starts.items())
+    # the state at t0, the inputs bound to their own values from t0 on
+    source = (f"model Start\n  UVCosim.Controllers.{block} b({modifiers});\nequation\n"
+              + "".join(f"  b.{name} = {_literal(value)};\n" for name, value in inputs.items()) + "end Start;\n")
+    result = _simulate("Start", h, source=source)
+    differs = 0.0
+    for name in state_names:
+        got = np.array([np.asarray(result[f"b.{name}[{i + 1}]"])[0] for i in range(6)])
+        np.testing.assert_allclose(got, start_state[name], rtol=0, atol=1e-12, err_msg=f"{block}.{name} at t0")
+        differs = max(differs, float(np.max(np.abs(got - _slave_state_from_inputs(block, name, inputs)))))
+    assert differs > 1e-3, "the parameters' start must differ from the inputs' one"
+    # the run: the block fed the slave's held inputs
+    replay = replay_model(block, {k: np.array(v) for k, v in held.items()}, h, modifiers)
+    result = _simulate("Replay", n * h, source=replay)
+    times = np.arange(n + 1) * h
+    err = {}
+    for name, values in outputs.items():
+        values = np.array(values)
+        names = [f"b.{name}[{i + 1}]" for i in range(values.shape[1])] if values.shape[1] > 1 else [f"b.{name}"]
+        err[name] = float(np.max(np.abs(after_events(result, names, times) - values)) / max(np.max(np.abs(values)), 1e-3))
+    print(block, {k: f"{v:.1e}" for k, v in err.items()})
+    assert max(err.values()) < (5e-3 if block == "NussbaumObserver" else 1e-6), err
+
+
+def _literal(a):
+    a = np.asarray(a, dtype=float)
+    return "{" + ", ".join(repr(float(x)) for x in a.ravel()) + "}"
+
+
+def _slave_state_from_inputs(block, name, inputs):
+    """The state a start from the inputs at t0 would give (the pre-issue-24 start), to show the parameters matter."""
+    cls = ctl_build.slave_class(ctl_build.model_of(block))
+    slave = cls("b", backend="python")
+    slave.setup(0.0)
+    point = {k: np.asarray(v, dtype=float) for k, v in inputs.items()}
+    slave.operating_point = lambda: point  # start from the inputs themselves
+    for k, v in inputs.items():
+        slave.set_input(k, v)
+    slave.update_outputs(0.0)
+    return _slave_state(slave, name)
