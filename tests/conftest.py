@@ -7,6 +7,7 @@ that they import the same way under every pytest import mode.
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -47,3 +48,30 @@ def fmu3() -> Path:
     """The plant FMU (FMI 3.0), built from its C sources on first use."""
     from uvcosim.fmu_plant import build
     return Path(build.ensure_fmu(fmi_version=3))
+
+
+# A suite started in the background of a non-interactive shell (`cmd &`, nohup) inherits SIGINT
+# ignored, and Python then installs no KeyboardInterrupt handler: every Ctrl-C test would see its
+# interrupt vanish (and so would the children it starts). Start from Python's own default.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def _sigint_state() -> tuple[bool, bool] | None:
+    """(blocked, ignored) of SIGINT for this process's main thread, from /proc (Linux), else None."""
+    try:
+        fields = dict(line.split(":", 1) for line in Path("/proc/self/status").read_text().splitlines() if ":" in line)
+    except OSError:
+        return None
+    bit = 1 << (2 - 1)  # SIGINT = 2
+    return bool(int(fields["SigBlk"], 16) & bit), bool(int(fields["SigIgn"], 16) & bit)
+
+
+@pytest.fixture(autouse=True)
+def _sigint_left_as_found():
+    """A test that leaves SIGINT blocked or ignored fails: every later Ctrl-C test in the same worker
+    (and every child it starts, which inherits both) would see its interrupt never arrive."""
+    before = _sigint_state()
+    yield
+    after = _sigint_state()
+    assert after == before, f"SIGINT (blocked, ignored) was {before} before this test and {after} after it"
