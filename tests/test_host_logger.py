@@ -76,3 +76,16 @@ def test_log_messages_reach_their_own_instance_and_outlive_freed_hosts(tmp_path)
     # fmpy's default callbacks print as fmpy prints, after uvcosim's hosts came and went
     assert "[ERROR] fmi2GetReal: value reference 999999 is not a Real variable of this FMU" in out, out
     assert out.rstrip().endswith("done"), out
+
+
+def test_a_terminated_slave_leaves_no_receiver_behind():
+    """A campaign's process creates thousands of slaves: each one's entry goes with its instance."""
+    from uvcosim.cosim.slaves.fmu import FmuSlave
+    from uvcosim.fmi_layer import host_logger
+    from uvcosim.fmu_plant.build import ensure_fmu
+    slave = FmuSlave("plant", ensure_fmu(2))
+    slave.setup(0.0)
+    number = slave._log_number
+    assert number in host_logger._receivers
+    slave.terminate()
+    assert number not in host_logger._receivers

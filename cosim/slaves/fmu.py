@@ -352,5 +352,9 @@ class FmuSlave(FmuExchange, Slave):
             else:  # instantiate failed: nothing to free but the library
                 fmu.freeLibrary()
         finally:
+            if self.fmi_version == 2:  # after freeInstance: its last messages still reach this slave
+                from uvcosim.fmi_layer import host_logger
+                host_logger.release(getattr(self, "_log_number", None))
+                self._log_number = None
             if self._unzip_dir:
                 shutil.rmtree(self._unzip_dir, ignore_errors=True)
